@@ -1,0 +1,44 @@
+# Two commands do everything on a fresh machine: `make demo` and `make test`.
+PY := .venv/bin/python
+APT_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config
+
+.PHONY: demo test lint venv toolchain firmware bench clean
+
+.venv/.installed: pyproject.toml
+	python3 -m venv .venv
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $@
+
+venv: .venv/.installed
+
+# The firmware tests need avr-gcc and libsimavr. Install them where we can (root
+# with apt); otherwise stop and say what is missing rather than skip tests.
+toolchain:
+	@if command -v avr-gcc >/dev/null && pkg-config --exists simavr 2>/dev/null && [ -f /usr/include/simavr/sim_avr.h ]; then \
+		exit 0; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing $(APT_PKGS)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(APT_PKGS) >/dev/null; \
+	else \
+		echo "error: the firmware tests need: $(APT_PKGS)"; \
+		echo "       run: sudo apt-get install -y $(APT_PKGS)"; exit 1; \
+	fi
+
+firmware: toolchain
+	$(MAKE) -C firmware
+
+demo: venv
+	.venv/bin/swarm demo
+
+test: venv toolchain
+	$(PY) -m ruff check .
+	$(PY) -m mypy
+	$(PY) -m pytest
+
+bench: venv
+	$(PY) bench/run.py
+
+clean:
+	rm -rf .venv demo-out
+	-$(MAKE) -C firmware clean

@@ -1,0 +1,78 @@
+"""Every constant of the system, with its unit, in one place.
+
+Lengths are centimetres, angles radians, times seconds, speeds cm/s unless a
+name says otherwise. Tests shrink the timeouts through the configs that copy
+these defaults; nothing else spells a number twice.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+# --- The P-2 robot (paper Table 2) -------------------------------------------
+ROBOT_DIAMETER: Final = 7.0  # cm
+ROBOT_RADIUS: Final = ROBOT_DIAMETER / 2  # cm
+WHEEL_BASE: Final = 6.0  # cm, 2L in Eq. (1); the paper gives no figure, 6 cm fits a 7 cm body
+V_MAX: Final = 9.4  # cm/s, GWS PICO/STD/F geared motor at full duty
+SENSOR_RANGE: Final = 5.0  # cm, Sharp GP2Y0D805Z0F fixed 50 mm
+# Sensor axes relative to the heading: left, front, right (paper Sect. 4.2 names
+# only "front, right side and left side"; 45 deg covers the corners a 90 deg
+# side sensor leaves blind).
+SENSOR_ANGLES: Final = (math.radians(45.0), 0.0, math.radians(-45.0))  # rad
+# Each Sharp beam is modelled as rays this far either side of its axis.
+SENSOR_HALF_BEAM: Final = math.radians(12.0)  # rad
+
+# --- The reflex (paper Table 1) ----------------------------------------------
+# Sensor bits as the robot reports them: bit 2 left, bit 1 front, bit 0 right.
+SENSOR_LEFT: Final = 0b100
+SENSOR_FRONT: Final = 0b010
+SENSOR_RIGHT: Final = 0b001
+
+REFLEX_PIVOT_SPEED: Final = 0.5 * V_MAX  # cm/s, each wheel, opposite senses
+REFLEX_SLOW_SPEED: Final = 0.3 * V_MAX  # cm/s, both wheels
+
+# Moving actions as (left wheel, right wheel) in units of the speeds above.
+RIGHT_PIVOT: Final = "right_pivot"
+LEFT_PIVOT: Final = "left_pivot"
+SLOW_BACKWARD: Final = "slow_backward"
+SLOW_FORWARD: Final = "slow_forward"
+REFLEX_ACTIONS: Final[dict[str, tuple[float, float]]] = {
+    RIGHT_PIVOT: (REFLEX_PIVOT_SPEED, -REFLEX_PIVOT_SPEED),
+    LEFT_PIVOT: (-REFLEX_PIVOT_SPEED, REFLEX_PIVOT_SPEED),
+    SLOW_BACKWARD: (-REFLEX_SLOW_SPEED, -REFLEX_SLOW_SPEED),
+    SLOW_FORWARD: (REFLEX_SLOW_SPEED, REFLEX_SLOW_SPEED),
+}
+# Table 1 verbatim: (left, front, right) -> action. All-clear is absent: the
+# host's command applies.
+REFLEX_TABLE: Final[dict[int, str]] = {
+    0b100: RIGHT_PIVOT,
+    0b010: SLOW_BACKWARD,
+    0b001: LEFT_PIVOT,
+    0b110: RIGHT_PIVOT,
+    0b101: SLOW_FORWARD,
+    0b011: LEFT_PIVOT,
+    0b111: SLOW_BACKWARD,
+}
+
+# --- PSO, paper Sect. 5.2 ----------------------------------------------------
+C1: Final = 1.5
+C2: Final = 1.5
+INERTIA: Final = 0.5  # w
+SAMPLE_TIME: Final = 0.040  # s, H
+
+# --- The arena, paper Sect. 5.1 ----------------------------------------------
+ARENA_WIDTH: Final = 200.0  # cm
+ARENA_HEIGHT: Final = 150.0  # cm
+
+# --- Timing ------------------------------------------------------------------
+COMMAND_TIMEOUT: Final = 0.200  # s, a command older than this means stop (firmware watchdog too)
+POSE_STALE_AFTER: Final = 0.200  # s, a pose older than this is unknown
+LOCKSTEP_TIMEOUT: Final = 2.0  # s wall, a missing command in lockstep counts as stop
+STATS_PERIOD: Final = 1.0  # s wall, how often processes publish their counters
+GBEST_FETCH_TIMEOUT: Final = 0.5  # s wall, late joiner's get for the current gBest
+PROCESS_STOP_GRACE: Final = 3.0  # s wall, SIGTERM to SIGKILL when stopping children
+READY_TIMEOUT: Final = 20.0  # s wall, children must announce themselves by then
+
+# --- Zenoh -------------------------------------------------------------------
+DEFAULT_ROUTER_PORT: Final = 7447

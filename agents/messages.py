@@ -1,0 +1,304 @@
+"""Wire types, defined once: frozen dataclasses with msgpack encode/decode.
+
+Every message is a msgpack map carrying the schema version under "v".
+`decode` checks structure, types and finiteness and, given `Limits`, that
+robot ids are known and positions lie in the arena. Anything else raises
+`BadMessage` with a reason; callers count and drop it (see `agents.bus`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+import msgpack
+
+SCHEMA_VERSION = 1
+SENSOR_BITS_MAX = 0b111
+
+
+class BadMessage(ValueError):
+    """A payload that is not a valid message; the text is the reason."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What a receiver knows to check against: the arena and the robot ids."""
+
+    width: float
+    height: float
+    robots: int
+    targets: int = 64
+    # Poses may sit a little outside the walls (tracker noise); beyond this they are wrong.
+    margin: float = 10.0
+
+    def check_robot(self, robot: int) -> None:
+        if not 0 <= robot < self.robots:
+            raise BadMessage(f"unknown robot id {robot}")
+
+    def check_target(self, target: int) -> None:
+        if not 0 <= target < self.targets:
+            raise BadMessage(f"unknown target id {target}")
+
+    def check_xy(self, x: float, y: float) -> None:
+        m = self.margin
+        if not (-m <= x <= self.width + m and -m <= y <= self.height + m):
+            raise BadMessage(f"position ({x:.1f}, {y:.1f}) outside the arena")
+
+
+def _num(v: Any, name: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise BadMessage(f"{name} is {type(v).__name__}, not a number")
+    f = float(v)
+    if not math.isfinite(f):
+        raise BadMessage(f"{name} is not finite")
+    return f
+
+
+def _int(v: Any, name: str, lo: int = 0, hi: int = 2**63 - 1) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise BadMessage(f"{name} is {type(v).__name__}, not an integer")
+    if not lo <= v <= hi:
+        raise BadMessage(f"{name} = {v} outside [{lo}, {hi}]")
+    return v
+
+
+def _bool(v: Any, name: str) -> bool:
+    if not isinstance(v, bool):
+        raise BadMessage(f"{name} is {type(v).__name__}, not a bool")
+    return v
+
+
+def _list(v: Any, name: str, length: int | None = None) -> list[Any]:
+    if not isinstance(v, list):
+        raise BadMessage(f"{name} is {type(v).__name__}, not a list")
+    if length is not None and len(v) != length:
+        raise BadMessage(f"{name} has {len(v)} items, not {length}")
+    return v
+
+
+def _unpack(data: bytes, kind: str) -> dict[str, Any]:
+    try:
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise BadMessage(f"not msgpack: {exc.__class__.__name__}") from None
+    if not isinstance(obj, dict):
+        raise BadMessage(f"{kind} is {type(obj).__name__}, not a map")
+    if obj.get("v") != SCHEMA_VERSION:
+        raise BadMessage(f"unknown schema version {obj.get('v')!r}")
+    return obj
+
+
+def _field(obj: dict[str, Any], name: str) -> Any:
+    try:
+        return obj[name]
+    except KeyError:
+        raise BadMessage(f"missing field {name!r}") from None
+
+
+def _pack(obj: dict[str, Any]) -> bytes:
+    return msgpack.packb({"v": SCHEMA_VERSION, **obj}, use_bin_type=True)
+
+
+M = TypeVar("M")
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad)."""
+
+    robot: int
+    x: float
+    y: float
+    theta: float
+    stamp: float
+
+    def row(self) -> list[float | int]:
+        return [self.robot, self.x, self.y, self.theta, self.stamp]
+
+    @classmethod
+    def from_row(cls, row: Any, limits: Limits | None) -> Pose:
+        r = _list(row, "pose", 5)
+        p = cls(_int(r[0], "robot"), _num(r[1], "x"), _num(r[2], "y"), _num(r[3], "theta"),
+                _num(r[4], "stamp"))
+        if limits:
+            limits.check_robot(p.robot)
+            limits.check_xy(p.x, p.y)
+        return p
+
+
+@dataclass(frozen=True)
+class Target:
+    """A circular target area, centre (cm) and radius (cm)."""
+
+    target: int
+    x: float
+    y: float
+    radius: float
+
+    def row(self) -> list[float | int]:
+        return [self.target, self.x, self.y, self.radius]
+
+    @classmethod
+    def from_row(cls, row: Any, limits: Limits | None) -> Target:
+        r = _list(row, "target", 4)
+        t = cls(_int(r[0], "target"), _num(r[1], "x"), _num(r[2], "y"), _num(r[3], "radius"))
+        if t.radius <= 0:
+            raise BadMessage(f"target radius {t.radius} is not positive")
+        if limits:
+            limits.check_target(t.target)
+            limits.check_xy(t.x, t.y)
+        return t
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One overhead frame: every robot's last pose and the target areas.
+
+    `seq` counts frames; `stamp` is the frame's time (s). A pose whose own stamp
+    is older than the frame's was not seen in this frame: it is ageing.
+    """
+
+    KIND: ClassVar[str] = "frame"
+    seq: int
+    stamp: float
+    poses: tuple[Pose, ...]
+    targets: tuple[Target, ...]
+
+    def encode(self) -> bytes:
+        return _pack({"seq": self.seq, "stamp": self.stamp,
+                      "poses": [p.row() for p in self.poses],
+                      "targets": [t.row() for t in self.targets]})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> Frame:
+        o = _unpack(data, cls.KIND)
+        poses = tuple(Pose.from_row(r, limits) for r in _list(_field(o, "poses"), "poses"))
+        targets = tuple(Target.from_row(r, limits) for r in _list(_field(o, "targets"), "targets"))
+        if len({p.robot for p in poses}) != len(poses):
+            raise BadMessage("a robot appears twice in one frame")
+        return cls(_int(_field(o, "seq"), "seq"), _num(_field(o, "stamp"), "stamp"), poses, targets)
+
+    def pose(self, robot: int) -> Pose | None:
+        for p in self.poses:
+            if p.robot == robot:
+                return p
+        return None
+
+
+@dataclass(frozen=True)
+class SensorReport:
+    """What a robot reports: sensor bits (left 4, front 2, right 1), whether its
+    reflex overrides the host, and the sequence number of the last command it applied."""
+
+    KIND: ClassVar[str] = "sensors"
+    robot: int
+    bits: int
+    reflex: bool
+    seq: int
+    stamp: float
+
+    def encode(self) -> bytes:
+        return _pack({"robot": self.robot, "bits": self.bits, "reflex": self.reflex,
+                      "seq": self.seq, "stamp": self.stamp})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> SensorReport:
+        o = _unpack(data, cls.KIND)
+        m = cls(_int(_field(o, "robot"), "robot"), _int(_field(o, "bits"), "bits", 0, SENSOR_BITS_MAX),
+                _bool(_field(o, "reflex"), "reflex"), _int(_field(o, "seq"), "seq"),
+                _num(_field(o, "stamp"), "stamp"))
+        if limits:
+            limits.check_robot(m.robot)
+        return m
+
+
+@dataclass(frozen=True)
+class WheelCommand:
+    """Left and right wheel speeds (cm/s, signed) for one robot; `seq` is the
+    frame sequence number the command answers."""
+
+    KIND: ClassVar[str] = "cmd"
+    LIMIT: ClassVar[float] = 100.0  # cm/s, far beyond any motor: a larger value is a bug
+    robot: int
+    seq: int
+    left: float
+    right: float
+
+    def encode(self) -> bytes:
+        return _pack({"robot": self.robot, "seq": self.seq, "left": self.left, "right": self.right})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> WheelCommand:
+        o = _unpack(data, cls.KIND)
+        m = cls(_int(_field(o, "robot"), "robot"), _int(_field(o, "seq"), "seq"),
+                _num(_field(o, "left"), "left"), _num(_field(o, "right"), "right"))
+        if abs(m.left) > cls.LIMIT or abs(m.right) > cls.LIMIT:
+            raise BadMessage(f"wheel speed ({m.left}, {m.right}) beyond {cls.LIMIT} cm/s")
+        if limits:
+            limits.check_robot(m.robot)
+        return m
+
+
+@dataclass(frozen=True)
+class GBest:
+    """A claim: `robot` was at (x, y) at `stamp` with `fitness` (distance to the
+    target's edge, cm; lower is better) for `target`."""
+
+    KIND: ClassVar[str] = "gbest"
+    target: int
+    robot: int
+    fitness: float
+    x: float
+    y: float
+    stamp: float
+
+    def encode(self) -> bytes:
+        return _pack({"target": self.target, "robot": self.robot, "fitness": self.fitness,
+                      "x": self.x, "y": self.y, "stamp": self.stamp})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> GBest:
+        o = _unpack(data, cls.KIND)
+        m = cls(_int(_field(o, "target"), "target"), _int(_field(o, "robot"), "robot"),
+                _num(_field(o, "fitness"), "fitness"), _num(_field(o, "x"), "x"),
+                _num(_field(o, "y"), "y"), _num(_field(o, "stamp"), "stamp"))
+        if m.fitness < 0:
+            raise BadMessage(f"fitness {m.fitness} is negative")
+        if limits:
+            limits.check_robot(m.robot)
+            limits.check_target(m.target)
+            limits.check_xy(m.x, m.y)
+        return m
+
+    def beats(self, other: GBest | None) -> bool:
+        """Strictly better; ties go to the lower robot id so every agent agrees."""
+        if other is None:
+            return True
+        return (self.fitness, self.robot) < (other.fitness, other.robot)
+
+
+@dataclass(frozen=True)
+class Stats:
+    """A process's counters: messages dropped per key and named figures."""
+
+    KIND: ClassVar[str] = "stats"
+    process: str
+    dropped: dict[str, int]
+    figures: dict[str, float]
+
+    def encode(self) -> bytes:
+        return _pack({"process": self.process, "dropped": self.dropped, "figures": self.figures})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> Stats:
+        o = _unpack(data, cls.KIND)
+        process = _field(o, "process")
+        if not isinstance(process, str):
+            raise BadMessage("process is not a string")
+        dropped, figures = _field(o, "dropped"), _field(o, "figures")
+        if not isinstance(dropped, dict) or not isinstance(figures, dict):
+            raise BadMessage("dropped and figures must be maps")
+        return cls(process, {str(k): _int(v, f"dropped[{k}]") for k, v in dropped.items()},
+                   {str(k): _num(v, f"figures[{k}]") for k, v in figures.items()})
