@@ -67,6 +67,7 @@ ARENA_HEIGHT: Final = 150.0  # cm
 
 # --- Timing ------------------------------------------------------------------
 COMMAND_TIMEOUT: Final = 0.200  # s, a command older than this means stop (firmware watchdog too)
+STATUS_PERIOD: Final = 0.200  # s, robot status report period when its sensors do not change
 POSE_STALE_AFTER: Final = 0.200  # s, a pose older than this is unknown
 LOCKSTEP_TIMEOUT: Final = 2.0  # s wall, a missing command in lockstep counts as stop
 STATS_PERIOD: Final = 1.0  # s wall, how often processes publish their counters
