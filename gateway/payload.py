@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import struct
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -271,8 +272,11 @@ def decode(data: bytes) -> Payload:
     """Any payload, dispatched on its type byte; ValueError names what is wrong."""
     if not data:
         raise ValueError("empty payload")
-    decoders = {PAYLOAD_CMD: Command.decode, PAYLOAD_CMD_PACKED: PackedCommand.decode,
-                PAYLOAD_STATUS: Status.decode}  # fmt: skip
+    decoders: dict[int, Callable[[bytes], Payload]] = {
+        PAYLOAD_CMD: Command.decode,
+        PAYLOAD_CMD_PACKED: PackedCommand.decode,
+        PAYLOAD_STATUS: Status.decode,
+    }
     dec = decoders.get(data[0])
     if dec is None:
         raise ValueError(f"unknown payload type {data[0]:#04x}")
