@@ -6,6 +6,7 @@ Missing avr-gcc or simavr headers FAIL the tests (never skip): `make toolchain` 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import selectors
 import shutil
@@ -28,7 +29,8 @@ from gateway import payload as pl
 ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE = ROOT / "firmware"
 REPLY_TIMEOUT = 20.0  # s wall, a harness reply slower than this means it hung
-TOOLCHAIN_HINT = "run `make toolchain` (apt: gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config)"
+TOOLCHAIN_HINT = ("run `make toolchain` "
+                  "(apt: gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config)")
 
 # Sensor pins of the firmware (firmware/main.c): active low.
 SENSOR_PINS = {const.SENSOR_LEFT: "C0", const.SENSOR_FRONT: "C1", const.SENSOR_RIGHT: "C2"}
@@ -54,12 +56,13 @@ def _check_toolchain() -> None:
                    "/usr/include/simavr/avr/avr_mcu_section.h"):
         if not Path(header).exists():
             pytest.fail(f"simavr header {header} missing: {TOOLCHAIN_HINT}")
-    if subprocess.run(["pkg-config", "--exists", "simavr", "simavrparts"]).returncode:
+    if subprocess.run(["pkg-config", "--exists", "simavr", "simavrparts"], check=False).returncode:
         pytest.fail(f"pkg-config knows no simavr/simavrparts: {TOOLCHAIN_HINT}")
 
 
 def _make(*args: str) -> str:
-    proc = subprocess.run(["make", "--no-print-directory", *args], capture_output=True, text=True)
+    proc = subprocess.run(["make", "--no-print-directory", *args], check=False, capture_output=True,
+                          text=True)
     if proc.returncode:
         pytest.fail(f"make {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}")
     return proc.stdout
@@ -218,6 +221,10 @@ class Sim:
                 return True
         return False
 
+    def statuses_peek(self) -> list[pl.Status]:
+        """Complete status frames so far, without consuming them."""
+        return [parse_status(f) for f in split_frames(self.uart_out)[0]]
+
     def statuses(self) -> list[pl.Status]:
         frames, self.uart_out = split_frames(self.uart_out)
         return [parse_status(f) for f in frames]
@@ -231,10 +238,8 @@ class Sim:
                     self.proc.stdin.flush()
                 except BrokenPipeError:
                     pass
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     self.proc.wait(timeout=2)
-                except subprocess.TimeoutExpired:
-                    pass
         finally:
             if self.proc.poll() is None:
                 os.killpg(self.proc.pid, signal.SIGKILL)
