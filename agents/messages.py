@@ -243,8 +243,8 @@ class WheelCommand:
 
 @dataclass(frozen=True)
 class GBest:
-    """A claim: `robot` was at (x, y) at `stamp` with `fitness` (distance to the
-    target's edge, cm; lower is better) for `target`."""
+    """A claim: `robot` was at (x, y) at `stamp` with `fitness` (its distance to
+    the centre of `target`, cm; lower is better)."""
 
     KIND: ClassVar[str] = "gbest"
     target: int

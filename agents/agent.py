@@ -1,0 +1,71 @@
+"""One robot's mind without the network: read -> law -> safety -> command.
+
+`AgentCore` turns decoded messages into decisions. The Zenoh node
+(`agents.node`) and the in-process runner feed it the same way, which is why
+an agent cannot tell simulation from hardware or one transport from another.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agents import const, laws
+from agents.config import AgentConfig
+from agents.controllers import Controller, Observation, make_controller
+from agents.messages import Frame, GBest, SensorReport, WheelCommand
+
+
+@dataclass
+class Outbox:
+    command: WheelCommand
+    claim: GBest | None
+
+
+class AgentCore:
+    def __init__(self, cfg: AgentConfig, controller: Controller | None = None) -> None:
+        self.cfg = cfg
+        self.robot = cfg.robot
+        self.controller = controller or make_controller(cfg.controller, cfg.seed, cfg.robot)
+        self.gbest: dict[int, GBest] = {}
+        self.sensors: SensorReport | None = None
+        self.steps = 0
+        self.stale_frames = 0
+        self.centres: dict[int, laws.Vec] = {}
+
+    def on_gbest(self, msg: GBest) -> None:
+        if self._better(msg, self.gbest.get(msg.target)):
+            self.gbest[msg.target] = msg
+
+    def _better(self, a: GBest, b: GBest | None) -> bool:
+        """A claim's position judged against where its target is now (it may have
+        moved since the claim); ties go to the lower robot id so all agents agree."""
+        if b is None:
+            return True
+        centre = self.centres.get(a.target)
+        if centre is None:
+            return a.beats(b)
+        return (laws.distance((a.x, a.y), centre), a.robot) < (laws.distance((b.x, b.y), centre), b.robot)
+
+    def on_sensors(self, msg: SensorReport) -> None:
+        if msg.robot == self.robot:
+            self.sensors = msg
+
+    def on_frame(self, frame: Frame) -> Outbox:
+        """A command for every frame: the world in lockstep waits for it."""
+        self.centres = {t.target: (t.x, t.y) for t in frame.targets}
+        me = frame.pose(self.robot)
+        if me is None or frame.stamp - me.stamp > const.POSE_STALE_AFTER:
+            # Not seen (or seen too long ago): we do not know where we are, so stand still.
+            self.stale_frames += 1
+            return Outbox(WheelCommand(self.robot, frame.seq, 0.0, 0.0), None)
+        others = tuple(p for p in frame.poses
+                       if p.robot != self.robot and frame.stamp - p.stamp <= const.POSE_STALE_AFTER)
+        obs = Observation(self.robot, frame.stamp, me, others, frame.targets,
+                          self.sensors.bits if self.sensors else 0, self.gbest)
+        d = self.controller.step(obs)
+        claim = d.claim
+        if claim is not None:
+            self.gbest[claim.target] = claim
+        left, right = laws.clamp_wheels(d.left, d.right, self.cfg.controller.v_max)
+        self.steps += 1
+        return Outbox(WheelCommand(self.robot, frame.seq, left, right), claim)

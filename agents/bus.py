@@ -1,0 +1,139 @@
+"""Zenoh plumbing shared by every process: sessions, an ordered inbox, drop counts.
+
+All subscriptions of a process feed one queue from zenoh's receive thread
+(`indirect=False`), so messages keep the order in which they arrived; the
+process's own loop then decodes and acts. That order is what makes lockstep
+runs reproducible: a gBest claim sent before a command reaches every agent
+before the frame that command led to.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Protocol, TypeVar
+
+import zenoh
+
+from agents.config import ZenohConfig
+from agents.messages import BadMessage, Limits
+
+log = logging.getLogger(__name__)
+
+
+def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(cfg.mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false" if cfg.mode == "client" else "true")
+    conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    return conf
+
+
+def open_session(cfg: ZenohConfig) -> zenoh.Session:
+    return zenoh.open(zenoh_config(cfg))
+
+
+class Decodable(Protocol):
+    KIND: Any
+
+
+M = TypeVar("M")
+
+
+@dataclass
+class Drops:
+    """Messages dropped per key, each key's first reason logged once."""
+
+    counts: dict[str, int] = field(default_factory=dict)
+    reasons: dict[str, str] = field(default_factory=dict)
+
+    def add(self, key: str, reason: str) -> None:
+        if key not in self.counts:
+            self.reasons[key] = reason
+            log.warning("dropping message on %s: %s (logged once per key)", key, reason)
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def decode(self, key: str, payload: bytes, decoder: Callable[[bytes, Limits | None], M],
+               limits: Limits | None) -> M | None:
+        try:
+            return decoder(payload, limits)
+        except BadMessage as exc:
+            self.add(key, str(exc))
+            return None
+
+
+class Inbox:
+    """One ordered queue of (key, payload, kind) for every subscription of a process."""
+
+    def __init__(self, maxsize: int = 100_000) -> None:
+        self.queue: queue.Queue[tuple[str, bytes, str]] = queue.Queue(maxsize)
+        self._subs: list[Any] = []
+
+    def subscribe(self, session: zenoh.Session, key: str, kind: str) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                self.queue.put_nowait((str(sample.key_expr), sample.payload.to_bytes(), kind))
+            except queue.Full:  # the process loop is stuck; dropping keeps zenoh alive
+                pass
+
+        self._subs.append(session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False)))
+
+    def liveliness(self, session: zenoh.Session, key: str, kind: str) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            alive = b"1" if sample.kind == zenoh.SampleKind.PUT else b"0"
+            self.queue.put_nowait((str(sample.key_expr), alive, kind))
+
+        self._subs.append(session.liveliness().declare_subscriber(
+            key, zenoh.handlers.Callback(on_sample, indirect=False), history=True))
+
+    def get(self, timeout: float | None) -> tuple[str, bytes, str] | None:
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+
+def fetch(session: zenoh.Session, selector: str, timeout: float) -> list[tuple[str, bytes]]:
+    """Every reply to a get, as (key, payload); late joiners use it to catch up."""
+    out = []
+    for reply in session.get(selector, timeout=timeout):
+        if reply.ok is not None:
+            out.append((str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
+    return out
+
+
+class Stop:
+    """Set by SIGTERM or SIGINT so a process's loop ends and its `with` closes zenoh."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+
+    def install(self) -> Stop:
+        for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+            signal.signal(sig, lambda *_: self.event.set())
+        return self
+
+    def __bool__(self) -> bool:
+        return self.event.is_set()
+
+
+@contextmanager
+def session_for(cfg: ZenohConfig) -> Iterator[zenoh.Session]:
+    """A session that is closed on every exit path; a process left holding
+    callbacks at interpreter exit hangs (PLATFORM.md)."""
+    session = open_session(cfg)
+    try:
+        yield session
+    finally:
+        session.close()

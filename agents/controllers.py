@@ -1,0 +1,196 @@
+"""Controllers: one `step(Observation) -> Decision` each, built from `agents.laws`.
+
+A controller holds only its robot's own memory (PSO velocity, pBest per
+target, sensed obstacles) and its own random generator; everything else comes
+in the observation. No I/O here: the agent node feeds it and publishes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from agents import laws
+from agents.config import ControllerConfig
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_RANGE
+from agents.laws import Vec
+from agents.messages import GBest, Pose, Target
+
+SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
+SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one robot knows at one sampling instant."""
+
+    robot: int
+    stamp: float  # s, the frame's time
+    pose: Pose
+    others: tuple[Pose, ...]  # other robots whose poses are fresh
+    targets: tuple[Target, ...]
+    sensors: int  # bits as the robot reported them
+    gbest: Mapping[int, GBest]  # best claim known per target
+
+
+@dataclass(frozen=True)
+class Decision:
+    left: float  # cm/s
+    right: float  # cm/s
+    target: int | None = None
+    claim: GBest | None = None  # publish: our pBest beats the gBest we know
+    reference: Vec | None = None  # P(t+H), for plots and tests
+
+
+class Controller(Protocol):
+    def step(self, obs: Observation) -> Decision: ...
+
+
+STOP = Decision(0.0, 0.0)
+
+
+@dataclass
+class ObstacleMemory:
+    """Points where the robot's sensors fired, kept for a while (they may be robots that move on)."""
+
+    keep: float  # s
+    points: list[tuple[float, float, float]] = field(default_factory=list)  # x, y, time
+
+    def sense(self, pose: Pose, bits: int, now: float, robots: tuple[Pose, ...]) -> None:
+        """Remember where a firing sensor points, unless a robot we can see explains it:
+        robots move on, walls and obstacles stay."""
+        self.points = [p for p in self.points if now - p[2] <= self.keep]
+        reach = ROBOT_RADIUS + SENSOR_RANGE
+        for bit, angle in zip(SENSOR_BITS, SENSOR_ANGLES, strict=True):
+            if bits & bit:
+                a = pose.theta + angle
+                q = (pose.x + reach * math.cos(a), pose.y + reach * math.sin(a))
+                if all(laws.distance(q, (r.x, r.y)) > ROBOT_DIAMETER for r in robots):
+                    self.points.append((q[0], q[1], now))
+
+    def blocked(self, p: Vec, direction: float, lookahead: float) -> bool:
+        """Sect. 3.4's "near an obstacle area": a remembered point lies in the corridor
+        the robot's body would sweep over the next `lookahead` cm."""
+        return laws.corridor_blocked(p, direction, ((x, y) for x, y, _ in self.points),
+                                     ROBOT_RADIUS + 1.5, lookahead)
+
+
+def target_of(targets: tuple[Target, ...], p: Vec) -> tuple[Target, float] | None:
+    """The nearest target and the distance to its centre (Fig. 3)."""
+    found = laws.nearest(p, ((t.target, (t.x, t.y)) for t in targets))
+    if found is None:
+        return None
+    tid, d = found
+    return next(t for t in targets if t.target == tid), d
+
+
+class PaperController:
+    """The paper's controller, as faithful as its text allows (docs/algorithm.md).
+
+    Each sampling: choose the nearest target; update pBest; PSO Eq. (6)-(7)
+    gives the reference P(t+H); Eq. (3)-(5) give the error angle between the
+    target's bearing and the reference direction, which rotates the velocity the
+    next sampling starts from; when the reference leads near a sensed obstacle,
+    draw rand(*) again; steer to the reference at full speed.
+    """
+
+    def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        self.velocity: Vec = (0.0, 0.0)  # cm per sampling
+        self.pbest: dict[int, Vec] = {}
+        self.memory = ObstacleMemory(cfg.obstacle_memory)
+
+    def step(self, obs: Observation) -> Decision:
+        cfg, pose = self.cfg, obs.pose
+        p: Vec = (pose.x, pose.y)
+        self.memory.sense(pose, obs.sensors, obs.stamp, obs.others)
+        found = target_of(obs.targets, p)
+        if found is None:
+            return STOP
+        tgt, d = found
+        centre = (tgt.x, tgt.y)
+        # A stored position's fitness is re-evaluated against where the target is now,
+        # so memories age correctly when the target moves.
+        pb = self.pbest.get(tgt.target)
+        if pb is None or d < laws.distance(pb, centre):
+            pb = self.pbest[tgt.target] = p
+        claim = None
+        known = obs.gbest.get(tgt.target)
+        if known is None or laws.distance(pb, centre) < laws.distance((known.x, known.y), centre):
+            claim = GBest(tgt.target, obs.robot, laws.distance(pb, centre), pb[0], pb[1], obs.stamp)
+            gb = pb
+        else:
+            gb = (known.x, known.y)
+        if d <= tgt.radius - ROBOT_RADIUS - cfg.park_margin:
+            self.velocity = (0.0, 0.0)
+            left, right = settle(obs, centre, cfg)
+            return Decision(left, right, tgt.target, claim, p)
+
+        theta_t = laws.bearing(p, centre)  # Eq. (4)
+        robots = [(r.x, r.y) for r in obs.others]
+
+        def blocked(direction: float) -> bool:
+            # Walls and obstacles from memory; robots from their known positions.
+            return self.memory.blocked(p, direction, cfg.lookahead) or laws.corridor_blocked(
+                p, direction, robots, ROBOT_DIAMETER + 1.0, cfg.lookahead)
+
+        v = self._draw(p, pb, gb)
+        for _ in range(cfg.resample):
+            if not blocked(self._direction(v, pose.theta)):
+                break
+            v = self._draw(p, pb, gb)
+        heading = self._direction(v, pose.theta)  # Eq. (5)
+        if blocked(heading):
+            heading = free_heading(heading, blocked)
+        step_max = cfg.v_max * cfg.sample_time
+        self.velocity = laws.rotate(laws.clamp_norm(v, step_max), laws.error_angle(theta_t, heading))  # Eq. (3)
+        left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
+        return Decision(left, right, tgt.target, claim, laws.pso_position(p, laws.clamp_norm(v, step_max)))
+
+    def _draw(self, p: Vec, pb: Vec, gb: Vec) -> Vec:
+        r = self.rng.random(4)
+        return laws.pso_velocity(self.velocity, p, pb, gb, r, self.cfg.w, self.cfg.c1, self.cfg.c2)
+
+    @staticmethod
+    def _direction(v: Vec, fallback: float) -> float:
+        return math.atan2(v[1], v[0]) if laws.norm(v) > 1e-9 else fallback
+
+
+def free_heading(heading: float, blocked: Callable[[float], bool]) -> float:
+    """The unblocked direction nearest the wanted one, in 22.5 deg steps, or turn about."""
+    for k in range(1, 9):
+        for sign in (1, -1):
+            h = heading + sign * k * math.pi / 8
+            if not blocked(h):
+                return laws.wrap(h)
+    return laws.wrap(heading + math.pi)
+
+
+def settle(obs: Observation, centre: Vec, cfg: ControllerConfig) -> tuple[float, float]:
+    """Inside the target area: creep towards the centre to leave the rim free for
+    those still coming, and stop when there or when a robot is close ahead."""
+    p = (obs.pose.x, obs.pose.y)
+    if laws.distance(p, centre) <= SETTLE_RADIUS:
+        return 0.0, 0.0
+    heading = laws.bearing(p, centre)
+    for r in obs.others:
+        q = (r.x, r.y)
+        if (laws.distance(p, q) < ROBOT_DIAMETER + 3.0
+                and abs(laws.wrap(laws.bearing(p, q) - heading)) < math.pi / 2):
+            return 0.0, 0.0
+    return laws.steer(obs.pose.theta, heading, cfg.v_max / 2, cfg.steer_gain)
+
+
+def make_controller(cfg: ControllerConfig, seed: int, robot: int) -> Controller:
+    """A controller with its own generator, seeded by the scenario seed and the robot id."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, robot]))
+    if cfg.name == "paper":
+        return PaperController(cfg, rng)
+    from agents.improved import ImprovedController
+
+    return ImprovedController(cfg, rng)

@@ -1,0 +1,106 @@
+"""The agent process: subscribe, step, publish. One per robot.
+
+Reads the frame, its own sensor report and every gBest claim; answers each
+frame with one wheel command; publishes a gBest claim when its pBest beats the
+best it knows; answers gets for the gBest it knows, so a late joiner can catch
+up without anyone owning gBest.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import zenoh
+
+from agents import keys
+from agents.agent import AgentCore
+from agents.bus import Drops, Inbox, Stop, fetch, session_for
+from agents.config import AgentConfig
+from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
+from agents.messages import Frame, GBest, SensorReport, Stats
+
+log = logging.getLogger(__name__)
+
+
+class AgentNode:
+    def __init__(self, cfg: AgentConfig) -> None:
+        self.cfg = cfg
+        self.core = AgentCore(cfg)
+        self.drops = Drops()
+        self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
+        # Replaced whole, never mutated, so zenoh's query threads read it without a lock.
+        self._gbest_replies: dict[str, bytes] = {}
+
+    def stats(self) -> Stats:
+        return Stats(self.name, dict(self.drops.counts),
+                     {"steps": self.core.steps, "stale_frames": self.core.stale_frames})
+
+    def run(self, stop: Stop) -> None:
+        cfg, core = self.cfg, self.core
+        with session_for(cfg.zenoh) as s:
+            inbox = Inbox()
+            inbox.subscribe(s, keys.GBEST_ALL, GBest.KIND)
+            inbox.subscribe(s, keys.FRAME, Frame.KIND)
+            inbox.subscribe(s, keys.sensors_key(cfg.robot), SensorReport.KIND)
+            queryables = [
+                s.declare_queryable(keys.GBEST_ALL, self._answer_gbest),
+                s.declare_queryable(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
+                                    lambda q: q.reply(q.key_expr, self.stats().encode())),
+            ]
+            for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT):
+                self._on_gbest(key, payload)
+            if core.gbest:
+                log.info("robot %d joined with gBest %s", cfg.robot, list(core.gbest.values()))
+            cmd_pub = s.declare_publisher(keys.cmd_key(cfg.robot), congestion_control=zenoh.CongestionControl.BLOCK)
+            token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_AGENT, cfg.robot))
+            stats_at = time.monotonic() + STATS_PERIOD
+            while not stop:
+                item = inbox.get(timeout=0.1)
+                if item is not None:
+                    key, payload, kind = item
+                    if kind == Frame.KIND:
+                        frame = self.drops.decode(key, payload, Frame.decode, cfg.limits)
+                        if frame is not None:
+                            out = core.on_frame(frame)
+                            if out.claim is not None:
+                                # Sent before the command: the world's next frame then follows
+                                # it on every link, which keeps lockstep runs reproducible.
+                                s.put(keys.gbest_key(out.claim.target), out.claim.encode())
+                                self._publish_known()
+                            cmd_pub.put(out.command.encode())
+                    elif kind == GBest.KIND:
+                        self._on_gbest(key, payload)
+                    else:
+                        report = self.drops.decode(key, payload, SensorReport.decode, cfg.limits)
+                        if report is not None:
+                            core.on_sensors(report)
+                if time.monotonic() >= stats_at:
+                    s.put(keys.stats_key(keys.ROLE_AGENT, cfg.robot), self.stats().encode())
+                    stats_at = time.monotonic() + STATS_PERIOD
+            s.put(keys.stats_key(keys.ROLE_AGENT, cfg.robot), self.stats().encode())
+            token.undeclare()
+            for q in queryables:
+                q.undeclare()
+
+    def _on_gbest(self, key: str, payload: bytes) -> None:
+        msg = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
+        if msg is None:
+            return
+        if keys.gbest_key(msg.target) != key:
+            self.drops.add(key, f"claim for target {msg.target} on the wrong key")
+            return
+        self.core.on_gbest(msg)
+        self._publish_known()
+
+    def _publish_known(self) -> None:
+        self._gbest_replies = {keys.gbest_key(t): g.encode() for t, g in self.core.gbest.items()}
+
+    def _answer_gbest(self, query: zenoh.Query) -> None:
+        for key, payload in self._gbest_replies.items():
+            query.reply(key, payload)
+
+
+def main(cfg: AgentConfig) -> int:
+    AgentNode(cfg).run(Stop().install())
+    return 0

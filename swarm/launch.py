@@ -1,0 +1,98 @@
+"""Start, watch and stop the processes of one run on this machine.
+
+Each child gets its own process group, so a signal for the run reaches every
+process it started and nothing else; every child is reaped on every exit path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from agents.const import PROCESS_STOP_GRACE, READY_TIMEOUT
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_port(port: int, timeout: float = READY_TIMEOUT) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.02)
+    raise TimeoutError(f"nothing listening on 127.0.0.1:{port} after {timeout:.0f} s")
+
+
+def swarm_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "swarm.cli", *args]
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen[bytes]
+    log: IO[bytes] | None = None
+
+
+@dataclass
+class Fleet:
+    """The children of one run, by name."""
+
+    log_dir: Path | None = None
+    children: dict[str, Child] = field(default_factory=dict)
+
+    def start(self, name: str, argv: list[str], show_stderr: bool = False) -> Child:
+        log = None
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            log = (self.log_dir / f"{name.replace('/', '-')}.log").open("wb")
+        err = None if show_stderr else (log or subprocess.DEVNULL)
+        proc = subprocess.Popen(argv, stdout=log or subprocess.DEVNULL, stderr=err,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        child = Child(name, proc, log)
+        self.children[name] = child
+        return child
+
+    def exited(self) -> list[tuple[str, int]]:
+        return [(c.name, rc) for c in self.children.values() if (rc := c.proc.poll()) is not None]
+
+    def signal(self, name: str, sig: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.children[name].proc.pid, sig)
+
+    def stop(self, names: list[str] | None = None, grace: float = PROCESS_STOP_GRACE) -> None:
+        """SIGTERM, then SIGKILL after `grace`; always reaps."""
+        chosen = [self.children[n] for n in (names or list(self.children))]
+        for c in chosen:
+            if c.proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(c.proc.pid, signal.SIGTERM)
+        deadline = time.monotonic() + grace
+        for c in chosen:
+            try:
+                c.proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(c.proc.pid, signal.SIGKILL)
+                c.proc.wait()
+            if c.log is not None:
+                c.log.close()
+
+    def __enter__(self) -> Fleet:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,92 @@
+"""`swarm run`: a router, the world and one agent process per robot, on loopback.
+
+The router only forwards; nothing here computes for the robots. The run ends
+when the world does (all reached or the time limit); a child that dies before
+that ends the run with an error naming it.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
+from world.scenario import load_scenario
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    scenario: Path
+    out: Path
+    seed: int | None = None
+    clock: str | None = None  # lockstep | realtime; default from the scenario
+    port: int | None = None  # router port; default a free one
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+def run(cfg: RunConfig) -> dict[str, Any]:
+    sc = load_scenario(cfg.scenario, cfg.seed, cfg.clock)  # fail here, before any process starts
+    port = cfg.port or free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    common = ["--connect", endpoint, "--mode", "client"]
+    seed = ["--seed", str(sc.seed)]
+    clock = ["--realtime" if sc.clock == "realtime" else "--lockstep"]
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    summary_path = cfg.out / "summary.json"
+    summary_path.unlink(missing_ok=True)
+    with Fleet(log_dir=cfg.out / "logs") as fleet:
+        fleet.start("router", swarm_cmd("router", "--listen", endpoint))
+        wait_port(port)
+        fleet.start("world", swarm_cmd("world", str(cfg.scenario), "--out", str(cfg.out), *common, *seed,
+                                       *clock), show_stderr=True)
+        for i in range(sc.robots):
+            fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(cfg.scenario),
+                                                *common, *seed))
+        while True:
+            done = dict(fleet.exited())
+            if "world" in done:
+                if done["world"] != 0:
+                    raise RunFailed(f"the world exited with code {done['world']}; see {cfg.out}/logs")
+                break
+            crashed = sorted(n for n in done if n != "world")
+            if crashed:
+                names = ", ".join(f"{n} (exit code {done[n]})" for n in crashed)
+                raise RunFailed(f"{names} died before the run ended; see {cfg.out}/logs")
+            time.sleep(0.05)
+    return dict(json.loads(summary_path.read_text()))
+
+
+def describe(summary: dict[str, Any], out: Path) -> str:
+    reached = sum(t is not None for t in summary["reach_time_s"])
+    coll = summary["collisions"]
+    lines = [
+        f"{summary['scenario']} (seed {summary['seed']}, {summary['controller']} controller, "
+        f"{summary['clock']}): {reached}/{summary['robots']} robots reached"
+        + (f", all by {summary['time_to_all_reached_s']:.1f} s" if summary["all_reached"] else ""),
+        f"  collisions: robot-robot {coll['robot_robot']}, robot-wall {coll['robot_wall']}, "
+        f"robot-obstacle {coll['robot_obstacle']}",
+        f"  {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.1f} s wall "
+        f"({summary['steps']} steps), dropped messages {summary['dropped_total']}",
+        f"  wrote {out / 'summary.json'} and {out / 'trajectories.png'}",
+    ]
+    return "\n".join(lines)
+
+
+def main(cfg: RunConfig) -> int:
+    try:
+        summary = run(cfg)
+    except RunFailed as exc:
+        print(f"swarm run: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("swarm run: interrupted; every process stopped", file=sys.stderr)
+        return 130
+    print(describe(summary, cfg.out))
+    return 0

@@ -1,0 +1,241 @@
+"""The world process: the arena, the overhead camera and the radios in one.
+
+It publishes exactly what the tracker (frames) and the gateway (sensor
+reports) publish, and consumes the wheel commands the gateway would forward.
+Lockstep: publish step k, wait for each live agent's command for k (or a
+timeout, which counts as stop), advance. Real time: 40 ms ticks on the wall
+clock, latest command wins, a command older than the timeout means stop.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from agents import keys
+from agents.bus import Drops, Inbox, Stop, fetch, session_for
+from agents.config import ZenohConfig
+from agents.const import READY_TIMEOUT
+from agents.messages import Frame, SensorReport, Stats, WheelCommand
+from world.scenario import Scenario
+from world.sim import Arena
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    scenario: Scenario
+    zenoh: ZenohConfig
+    out: Path | None = None
+    wait_agents: int | None = None  # agents that must be alive before the first step; default all
+    ready_timeout: float = READY_TIMEOUT  # s wall
+    progress: bool = True
+
+
+class WorldNode:
+    def __init__(self, cfg: WorldConfig) -> None:
+        self.cfg = cfg
+        sc = cfg.scenario
+        self.arena = Arena(sc, np.random.default_rng(np.random.SeedSequence([sc.seed, 0xA2E4A])))
+        self.drops = Drops()
+        self.alive: set[int] = set()
+        self.ever_alive: set[int] = set()
+        self.latest: dict[int, tuple[WheelCommand, float]] = {}  # robot -> command, wall time received
+        self.missed = 0  # lockstep commands that timed out, and real-time ticks run late
+        self.late_ticks = 0
+        self.lost: list[int] = []
+
+    # --- inbox --------------------------------------------------------------------
+    def _drain(self, inbox: Inbox, timeout: float) -> bool:
+        item = inbox.get(timeout)
+        if item is None:
+            return False
+        key, payload, kind = item
+        if kind == "alive":
+            try:
+                role, ident = keys.alive_role_id(key)
+                robot = int(ident)
+            except ValueError:
+                self.drops.add(key, "malformed liveliness key")
+                return True
+            if payload == b"1":
+                self.alive.add(robot)
+                self.ever_alive.add(robot)
+            elif robot in self.alive:
+                self.alive.discard(robot)
+                self.lost.append(robot)
+                log.warning("agent %d lost at t=%.2f s; its robot stops", robot, self.arena.t)
+            return True
+        cmd = self.drops.decode(key, payload, WheelCommand.decode, self.cfg.scenario.limits)
+        if cmd is not None:
+            if keys.cmd_key(cmd.robot) != key:
+                self.drops.add(key, f"command for robot {cmd.robot} on the wrong key")
+            else:
+                self.latest[cmd.robot] = (cmd, time.monotonic())
+        return True
+
+    # --- the loop -----------------------------------------------------------------
+    def run(self, stop: Stop) -> dict[str, Any]:
+        cfg, sc, arena = self.cfg, self.cfg.scenario, self.arena
+        wall0 = time.monotonic()
+        with session_for(cfg.zenoh) as s:
+            inbox = Inbox()
+            inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
+            inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
+            stats_q = s.declare_queryable(keys.stats_key(keys.ROLE_WORLD, 0),
+                                          lambda q: q.reply(q.key_expr, self._stats().encode()))
+            token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_WORLD, 0))
+            frame_pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.BLOCK)
+            sensor_pubs = [s.declare_publisher(keys.sensors_key(i), congestion_control=zenoh.CongestionControl.BLOCK)
+                           for i in range(sc.robots)]
+            want = sc.robots if cfg.wait_agents is None else cfg.wait_agents
+            deadline = time.monotonic() + cfg.ready_timeout
+            while len(self.alive) < want and time.monotonic() < deadline and not stop:
+                self._drain(inbox, 0.05)
+            if len(self.alive) < want:
+                log.warning("only %d of %d agents alive after %.0f s; starting anyway",
+                            len(self.alive), want, cfg.ready_timeout)
+            wall0 = time.monotonic()
+            last_progress = 0.0
+            tick = wall0
+            while not stop and arena.t < sc.time_limit - 1e-9 and not self._done():
+                k = arena.k
+                for i in range(sc.robots):
+                    sensor_pubs[i].put(SensorReport(i, int(arena.sensors[i]), bool(arena.sensors[i]),
+                                                    self._applied(i), arena.t).encode())
+                frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
+                if sc.clock == "lockstep":
+                    commands = self._collect_lockstep(inbox, k, stop)
+                else:
+                    tick += sc.step
+                    while (left := tick - time.monotonic()) > 0:
+                        self._drain(inbox, left)
+                    if time.monotonic() - tick > sc.step:
+                        self.late_ticks += 1
+                    commands = self._fresh(time.monotonic() - sc.command_timeout)
+                arena.step(commands)
+                if cfg.progress and time.monotonic() - last_progress > 1.0:
+                    last_progress = time.monotonic()
+                    self._progress()
+            wall = time.monotonic() - wall0
+            if cfg.progress:
+                self._progress(final=True)
+            agent_stats = self._gather_stats(s)
+            token.undeclare()
+            stats_q.undeclare()
+        summary = self.summary(wall, agent_stats)
+        if cfg.out is not None:
+            self._write(summary)
+        return summary
+
+    def _collect_lockstep(self, inbox: Inbox, k: int, stop: Stop) -> dict[int, tuple[float, float]]:
+        deadline = time.monotonic() + self.cfg.scenario.lockstep_timeout
+        while not stop:
+            pending = [i for i in self.alive if not self._answered(i, k)]
+            if not pending:
+                break
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.missed += len(pending)
+                break
+            self._drain(inbox, left)
+        return {i: (c.left, c.right) for i, (c, _) in self.latest.items() if c.seq == k and i in self.alive}
+
+    def _answered(self, robot: int, k: int) -> bool:
+        got = self.latest.get(robot)
+        return got is not None and got[0].seq == k
+
+    def _fresh(self, since: float) -> dict[int, tuple[float, float]]:
+        return {i: (c.left, c.right) for i, (c, at) in self.latest.items() if at >= since}
+
+    def _applied(self, robot: int) -> int:
+        got = self.latest.get(robot)
+        return got[0].seq if got else 0
+
+    def _done(self) -> bool:
+        """Every robot whose agent is (or was never yet) alive has reached a target."""
+        arena = self.arena
+        lost = set(self.lost) - self.alive
+        return all(arena.reach_time[i] is not None for i in range(arena.n) if i not in lost)
+
+    def _progress(self, final: bool = False) -> None:
+        a = self.arena
+        reached = sum(t is not None for t in a.reach_time)
+        end = "\n" if final else "\r"
+        sys.stderr.write(f"t={a.t:7.2f} s  reached {reached}/{a.n}  alive {len(self.alive)}{end}")
+        sys.stderr.flush()
+
+    def _stats(self) -> Stats:
+        return Stats(f"{keys.ROLE_WORLD}/0", dict(self.drops.counts),
+                     {"steps": self.arena.k, "missed_commands": self.missed})
+
+    def _gather_stats(self, s: zenoh.Session) -> dict[str, Stats]:
+        out: dict[str, Stats] = {}
+        for key, payload in fetch(s, keys.STATS_ALL, 1.0):
+            msg = self.drops.decode(key, payload, Stats.decode, None)
+            if msg is not None:
+                out[msg.process] = msg
+        return out
+
+    # --- the record ---------------------------------------------------------------
+    def summary(self, wall: float, agent_stats: dict[str, Stats]) -> dict[str, Any]:
+        sc, a = self.cfg.scenario, self.arena
+        reach = [None if t is None else round(t, 3) for t in a.reach_time]
+        all_reached = all(t is not None for t in reach)
+        dropped = {name: st.dropped for name, st in sorted(agent_stats.items())}
+        dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
+        out: dict[str, Any] = {
+            "scenario": sc.name,
+            "seed": sc.seed,
+            "controller": sc.controller.name,
+            "clock": sc.clock,
+            "robots": sc.robots,
+            "all_reached": all_reached,
+            "time_to_all_reached_s": max(t for t in reach if t is not None) if all_reached else None,
+            "reach_time_s": reach,
+            "collisions": a.collisions.as_dict(),
+            "path_length_cm": [round(float(x), 2) for x in a.path_length],
+            "reflex_steps": [int(x) for x in a.reflex_steps],
+            "sim_time_s": round(a.t, 3),
+            "wall_time_s": round(wall, 3),
+            "speedup": round(a.t / wall, 2) if wall > 0 else None,
+            "steps": a.k,
+            "dropped_messages": dropped,
+            "dropped_total": sum(sum(d.values()) for d in dropped.values()),
+            "missed_commands": self.missed,
+            "late_ticks": self.late_ticks,
+            "lost_agents": sorted(set(self.lost)),
+        }
+        moving = [m for m in a.targets if m.moves]
+        if moving and a.track_steps:
+            m = moving[0]
+            out["tracking"] = {
+                "started_s": m.started,
+                "mean_distance_cm": [round(float(x), 2) for x in a.track_sum / a.track_steps],
+                "max_distance_cm": [round(float(x), 2) for x in a.track_max],
+                "inside_fraction": [round(float(x), 3) for x in a.track_inside / a.track_steps],
+            }
+        return out
+
+    def _write(self, summary: dict[str, Any]) -> None:
+        from world.plot import trajectories
+
+        out = self.cfg.out
+        assert out is not None
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        trajectories(self.cfg.scenario, self.arena, out / "trajectories.png")
+
+
+def main(cfg: WorldConfig) -> int:
+    summary = WorldNode(cfg).run(Stop().install())
+    return 0 if summary["steps"] > 0 else 1

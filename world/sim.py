@@ -1,0 +1,264 @@
+"""The simulated arena: bodies, sensors, the reflex, moving targets and metrics.
+
+Pure computation over numpy arrays, no I/O: the world node feeds commands in
+and publishes what comes out. One `step` integrates every body over H with
+Eq. (1); a robot whose sensors fire runs Table 1 instead of its command, as
+the firmware does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents import laws
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE
+from agents.messages import Pose, Target
+from world.scenario import Rect, Scenario, TargetSpec
+
+RAY_OFFSETS = (-SENSOR_HALF_BEAM, 0.0, SENSOR_HALF_BEAM)
+SENSOR_WEIGHTS = (0b100, 0b010, 0b001)  # left, front, right, as in SENSOR_ANGLES
+
+
+def start_positions(sc: Scenario, rng: np.random.Generator) -> np.ndarray:
+    """Random, non-overlapping starts in the home region: rows of x, y, theta."""
+    h = sc.home
+    lo = (h.x0 + ROBOT_RADIUS, h.y0 + ROBOT_RADIUS)
+    hi = (h.x1 - ROBOT_RADIUS, h.y1 - ROBOT_RADIUS)
+    out: list[tuple[float, float, float]] = []
+    for _ in range(200_000):
+        if len(out) == sc.robots:
+            break
+        x, y = rng.uniform(lo[0], hi[0]), rng.uniform(lo[1], hi[1])
+        if all(math.hypot(x - a, y - b) >= sc.min_spacing for a, b, _ in out) and not any(
+                _disc_hits_rect(x, y, ROBOT_RADIUS + 1.0, r) for r in sc.obstacles):
+            out.append((x, y, rng.uniform(-math.pi, math.pi)))
+    if len(out) < sc.robots:
+        raise ValueError(f"{sc.source}: robots.home: cannot place {sc.robots} robots "
+                         f"{sc.min_spacing} cm apart in the home region")
+    return np.array(out)
+
+
+def _disc_hits_rect(x: float, y: float, r: float, rect: Rect) -> bool:
+    cx, cy = min(max(x, rect.x0), rect.x1), min(max(y, rect.y0), rect.y1)
+    return math.hypot(x - cx, y - cy) < r
+
+
+@dataclass
+class MovingTarget:
+    """A target area that starts moving when a robot comes near and follows its path once."""
+
+    spec: TargetSpec
+    x: float = 0.0
+    y: float = 0.0
+    started: float | None = None  # s
+    leg: int = 0
+    track: list[tuple[float, float]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.x, self.y = self.spec.x, self.spec.y
+
+    @property
+    def moves(self) -> bool:
+        return bool(self.spec.path) and self.spec.speed > 0
+
+    @property
+    def moving(self) -> bool:
+        return self.started is not None and self.leg < len(self.spec.path)
+
+    def advance(self, robots_xy: np.ndarray, now: float, dt: float) -> None:
+        if not self.moves:
+            return
+        if self.started is None:
+            d = np.hypot(robots_xy[:, 0] - self.x, robots_xy[:, 1] - self.y)
+            if d.size and float(d.min()) < self.spec.trigger:
+                self.started = now
+            return
+        budget = self.spec.speed * dt
+        while budget > 0 and self.leg < len(self.spec.path):
+            gx, gy = self.spec.path[self.leg]
+            gap = math.hypot(gx - self.x, gy - self.y)
+            if gap <= budget:
+                self.x, self.y, budget = gx, gy, budget - gap
+                self.leg += 1
+            else:
+                self.x += (gx - self.x) * budget / gap
+                self.y += (gy - self.y) * budget / gap
+                budget = 0.0
+        self.track.append((self.x, self.y))
+
+
+@dataclass
+class Collisions:
+    robot_robot: int = 0
+    robot_wall: int = 0
+    robot_obstacle: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {"robot_robot": self.robot_robot, "robot_wall": self.robot_wall,
+                "robot_obstacle": self.robot_obstacle}
+
+
+class Arena:
+    """Every robot body, the targets and the obstacles, stepped H at a time."""
+
+    def __init__(self, sc: Scenario, rng: np.random.Generator) -> None:
+        self.sc = sc
+        self.n = sc.robots
+        self.state = start_positions(sc, rng)  # x, y, theta per robot
+        self.t = 0.0
+        self.k = 0
+        self.targets = [MovingTarget(s) for s in sc.targets]
+        self.reach_time: list[float | None] = [None] * self.n
+        self.path_length = np.zeros(self.n)
+        self.collisions = Collisions()
+        self.reflex_steps = np.zeros(self.n, dtype=int)
+        self.sensors = np.zeros(self.n, dtype=int)
+        self.trail: list[np.ndarray] = [self.state[:, :2].copy()]
+        self.dead: set[int] = set()
+        # Contacts already counted, so one long touch is one collision.
+        self._touch_rr: set[tuple[int, int]] = set()
+        self._touch_wall: set[int] = set()
+        self._touch_obs: set[tuple[int, int]] = set()
+        obs = sc.obstacles
+        self._obs = np.array([[r.x0, r.y0, r.x1, r.y1] for r in obs]) if obs else np.zeros((0, 4))
+        # Tracking figures for the moving target: per robot sum and max distance, steps inside.
+        self.track_sum = np.zeros(self.n)
+        self.track_max = np.zeros(self.n)
+        self.track_inside = np.zeros(self.n, dtype=int)
+        self.track_steps = 0
+        self.sense()
+
+    # --- what the pose source and the radios report --------------------------------
+    def poses(self) -> tuple[Pose, ...]:
+        return tuple(Pose(i, float(x), float(y), float(th), self.t)
+                     for i, (x, y, th) in enumerate(self.state) if i not in self.dead)
+
+    def target_messages(self) -> tuple[Target, ...]:
+        return tuple(Target(i, m.x, m.y, m.spec.radius) for i, m in enumerate(self.targets))
+
+    def sense(self) -> np.ndarray:
+        """Each robot's left/front/right bits from geometry: a sensor fires when any of
+        its rays, from the body's rim out to SENSOR_RANGE, meets a wall, an obstacle
+        or another robot."""
+        n = self.n
+        x, y, th = self.state[:, 0], self.state[:, 1], self.state[:, 2]
+        ang = np.array([[a + o for o in RAY_OFFSETS] for a in SENSOR_ANGLES])  # 3 sensors x 3 rays
+        a = th[:, None, None] + ang[None]  # n x 3 x 3
+        dx, dy = np.cos(a), np.sin(a)
+        ox, oy = x[:, None, None] + ROBOT_RADIUS * dx, y[:, None, None] + ROBOT_RADIUS * dy
+        ex, ey = ox + SENSOR_RANGE * dx, oy + SENSOR_RANGE * dy
+        w, h = self.sc.limits.width, self.sc.limits.height
+        hit = (ex < 0) | (ex > w) | (ey < 0) | (ey > h)
+        for x0, y0, x1, y1 in self._obs:
+            hit |= _segment_hits_rect(ox, oy, dx, dy, SENSOR_RANGE, x0, y0, x1, y1)
+        if n > 1:
+            # Other bodies: closest point of each ray segment to each other robot's centre.
+            px = x[None, None, None, :] - ox[..., None]
+            py = y[None, None, None, :] - oy[..., None]
+            along = np.clip(px * dx[..., None] + py * dy[..., None], 0.0, SENSOR_RANGE)
+            cx, cy = px - along * dx[..., None], py - along * dy[..., None]
+            near = (cx * cx + cy * cy) < ROBOT_RADIUS**2
+            near[np.arange(n), :, :, np.arange(n)] = False
+            for i in self.dead:  # a dead robot's body is still there; only its own sensors stop
+                near[i] = False
+            hit |= near.any(axis=3)
+        fired = hit.any(axis=2)  # n x 3
+        self.sensors = (fired * np.array(SENSOR_WEIGHTS)).sum(axis=1).astype(int)
+        return self.sensors
+
+    # --- one sampling interval ------------------------------------------------------
+    def step(self, commands: dict[int, tuple[float, float]]) -> None:
+        """Advance H. `commands` maps robot to wheel speeds; a robot without one stops."""
+        dt = self.sc.step
+        prev = self.state[:, :2].copy()
+        for i in range(self.n):
+            wheels = laws.reflex(int(self.sensors[i]))
+            if wheels is not None:
+                self.reflex_steps[i] += 1
+            else:
+                wheels = commands.get(i, (0.0, 0.0))
+            x, y, th = self.state[i]
+            self.state[i] = laws.drive(x, y, th, wheels[0], wheels[1], dt)
+        self._collide()
+        self.path_length += np.hypot(*(self.state[:, :2] - prev).T)
+        self.t = round(self.t + dt, 9)
+        self.k += 1
+        for m in self.targets:
+            m.advance(self.state[:, :2], self.t, dt)
+        self._score()
+        self.trail.append(self.state[:, :2].copy())
+        self.sense()
+
+    def _collide(self) -> None:
+        s, r, w, h = self.state, ROBOT_RADIUS, self.sc.limits.width, self.sc.limits.height
+        for i in range(self.n):
+            x, y = s[i, 0], s[i, 1]
+            nx, ny = min(max(x, r), w - r), min(max(y, r), h - r)
+            touching = (nx, ny) != (x, y)
+            if touching and i not in self._touch_wall:
+                self.collisions.robot_wall += 1
+            (self._touch_wall.add if touching else self._touch_wall.discard)(i)
+            s[i, 0], s[i, 1] = nx, ny
+            for j, (x0, y0, x1, y1) in enumerate(self._obs):
+                cx, cy = min(max(s[i, 0], x0), x1), min(max(s[i, 1], y0), y1)
+                gap = math.hypot(s[i, 0] - cx, s[i, 1] - cy)
+                touching = gap < r
+                if touching:
+                    if (i, j) not in self._touch_obs:
+                        self.collisions.robot_obstacle += 1
+                    ux, uy = ((s[i, 0] - cx) / gap, (s[i, 1] - cy) / gap) if gap > 1e-9 else (0.0, 1.0)
+                    s[i, 0], s[i, 1] = cx + ux * r, cy + uy * r
+                    self._touch_obs.add((i, j))
+                else:
+                    self._touch_obs.discard((i, j))
+        if self.n < 2:
+            return
+        d = np.hypot(s[:, 0, None] - s[None, :, 0], s[:, 1, None] - s[None, :, 1])
+        close = np.argwhere(np.triu(d < ROBOT_DIAMETER, 1))
+        now = {(int(i), int(j)) for i, j in close}
+        self.collisions.robot_robot += len(now - self._touch_rr)
+        self._touch_rr = now
+        for i, j in now:  # push the pair apart along the line of centres
+            dij = max(float(d[i, j]), 1e-9)
+            push = (ROBOT_DIAMETER - dij) / 2
+            ux, uy = (s[j, 0] - s[i, 0]) / dij, (s[j, 1] - s[i, 1]) / dij
+            s[i, 0] -= ux * push
+            s[i, 1] -= uy * push
+            s[j, 0] += ux * push
+            s[j, 1] += uy * push
+
+    def _score(self) -> None:
+        for i in range(self.n):
+            if self.reach_time[i] is None and self.inside(i):
+                self.reach_time[i] = self.t
+        for m in self.targets:
+            if m.moves and m.started is not None:
+                d = np.hypot(self.state[:, 0] - m.x, self.state[:, 1] - m.y)
+                self.track_sum += d
+                self.track_max = np.maximum(self.track_max, d)
+                self.track_inside += d <= m.spec.radius
+                self.track_steps += 1
+
+    def inside(self, i: int) -> bool:
+        x, y = self.state[i, 0], self.state[i, 1]
+        return any(math.hypot(x - m.x, y - m.y) <= m.spec.radius for m in self.targets)
+
+    @property
+    def all_reached(self) -> bool:
+        return all(self.reach_time[i] is not None for i in range(self.n) if i not in self.dead)
+
+
+def _segment_hits_rect(ox: np.ndarray, oy: np.ndarray, dx: np.ndarray, dy: np.ndarray, length: float,
+                       x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    """Slab test of segments origin + s*dir, 0 <= s <= length, against one rectangle."""
+    # An exactly axis-parallel ray would divide by zero; a 1e-12 slope changes nothing.
+    dx = np.where(np.abs(dx) < 1e-12, 1e-12, dx)
+    dy = np.where(np.abs(dy) < 1e-12, 1e-12, dy)
+    tx0, tx1 = (x0 - ox) / dx, (x1 - ox) / dx
+    ty0, ty1 = (y0 - oy) / dy, (y1 - oy) / dy
+    tmin = np.maximum(np.minimum(tx0, tx1), np.minimum(ty0, ty1))
+    tmax = np.minimum(np.maximum(tx0, tx1), np.maximum(ty0, ty1))
+    return (tmax >= np.maximum(tmin, 0.0)) & (tmin <= length)
