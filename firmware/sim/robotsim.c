@@ -7,7 +7,7 @@
  * "ok ..." or "err <reason>". In --pty mode the first line is "pty <slave path>", time
  * runs by itself and UART bytes go through the pty instead of `uart`/`run`.
  *
- *   uart <hex>        queue bytes for the robot's RXD (fed as fast as the baud rate allows)
+ *   uart <hex>        queue bytes for the robot's RXD, fed at the baud rate (lock-step only)
  *   run <us>          advance simulated time by <us> microseconds (lock-step only)
  *                     -> ok <sim time ns> <hex of UART bytes the robot sent meanwhile, or ->
  *   pin <Pn> <0|1>    drive input pin, e.g. "pin C0 0" (sensor pins are active low)
@@ -163,6 +163,10 @@ static int handle(char *line, int lockstep)
 	else if (!strcmp(cmd, "uart")) {
 		size_t n = a1 ? strlen(a1) : 0;
 
+		if (!lockstep) {
+			reply("err uart is lock-step only; --pty feeds the UART from the pty");
+			return 0;
+		}
 		if (n % 2 || n / 2 > QCAP - rxq_len) {
 			reply("err uart wants an even number of hex digits, at most %zu bytes", QCAP - rxq_len);
 			return 0;

@@ -42,6 +42,8 @@ SOURCE_16 = XBee16BitAddress.from_hex_string("1234")
 class Build:
     elf: Path  # ROBOT_ID=0
     elf_id3: Path  # ROBOT_ID=3, for the packed broadcast slot
+    elf_115200: Path  # BAUD=115200
+    hex: Path
     robotsim: Path
     libcore: Path
     size_line: str
@@ -74,11 +76,12 @@ def build(tmp_path_factory: pytest.TempPathFactory) -> Build:
     out = tmp_path_factory.mktemp("fwbuild")  # per session (and per xdist worker): parallel-safe
     log = _make("-C", str(FIRMWARE), f"BUILD={out / 'id0'}")
     _make("-C", str(FIRMWARE), f"BUILD={out / 'id3'}", "ROBOT_ID=3")
+    _make("-C", str(FIRMWARE), f"BUILD={out / 'b115200'}", "BAUD=115200")
     _make("-C", str(FIRMWARE), "host", f"BUILD={out / 'host'}")
     _make("-C", str(FIRMWARE / "sim"), f"BUILD={out / 'sim'}")
     size_line = next(line for line in log.splitlines() if line.startswith("flash:"))
-    return Build(out / "id0" / "robot.elf", out / "id3" / "robot.elf", out / "sim" / "robotsim",
-                 out / "host" / "libcore.so", size_line)
+    return Build(out / "id0" / "robot.elf", out / "id3" / "robot.elf", out / "b115200" / "robot.elf",
+                 out / "id0" / "robot.hex", out / "sim" / "robotsim", out / "host" / "libcore.so", size_line)
 
 
 # --- XBee frames -------------------------------------------------------------

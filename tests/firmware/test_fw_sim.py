@@ -190,7 +190,49 @@ def test_pty_mode_real_time(build: Build):
                 frames, stream = split_frames(stream)
                 statuses += [parse_status(f) for f in frames]
         assert any(x.last_seq == 0x4242 for x in statuses)
+        # Front sensor while the clock runs by itself. The reflex needs a live host link, so
+        # keep commanding like a gateway would (every 40 ms, well inside the 200 ms timeout).
+        s.cmd("pin C1 0")
+        deadline = time.monotonic() + 5.0
+        want = duty_of(const.REFLEX_SLOW_SPEED)
+        seq = 0x4243
+        m = s.motors()
+        while time.monotonic() < deadline and m.left_duty != want:
+            os.write(fd, cmd(seq, 47, -94))
+            seq += 1
+            select.select([], [], [], const.SAMPLE_TIME)
+            m = s.motors()
+        assert (m.left_duty, m.left_reverse, m.right_duty, m.right_reverse) == (want, True, want, True)
     finally:
         if fd >= 0:
             os.close(fd)
+        s.close()
+
+
+def test_image_fits_and_hex_is_flash_only(build: Build):
+    # "flash: N bytes (..) RAM: M bytes (..)"
+    words = build.size_line.split()
+    flash, ram = int(words[1]), int(words[words.index("RAM:") + 1])
+    assert flash < 4096 and ram < 1024 - 256  # leave the stack a quarter of RAM
+    top = 0
+    for line in build.hex.read_text().split():
+        n, addr, rtype = int(line[1:3], 16), int(line[3:7], 16), int(line[7:9], 16)
+        if rtype == 0:
+            top = max(top, addr + n)
+        assert rtype in (0, 1), "no extended-address records: everything below 64 KiB"
+    assert top == flash, "the HEX holds exactly .text + .data (no .mmcu)"
+
+
+def test_115200_baud_build(build: Build):
+    s = Sim(build.robotsim, build.elf_115200)
+    try:
+        s.run(5000)
+        frame = cmd(5, -94, 10)
+        s.uart(frame)
+        # 115200 baud: ~87 us a byte, so the whole frame is in well within 2.5 ms
+        s.run(len(frame) * 87 + 500)
+        m = s.motors()
+        assert (m.left_duty, m.left_reverse, m.right_duty, m.right_reverse) == (
+            255, True, pl.mm_s_to_duty(10), False)
+    finally:
         s.close()
