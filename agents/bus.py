@@ -9,6 +9,7 @@ before the frame that command led to.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import queue
@@ -82,10 +83,9 @@ class Inbox:
 
     def subscribe(self, session: zenoh.Session, key: str, kind: str) -> None:
         def on_sample(sample: zenoh.Sample) -> None:
-            try:
+            # A full queue means the process loop is stuck; dropping keeps zenoh's thread alive.
+            with contextlib.suppress(queue.Full):
                 self.queue.put_nowait((str(sample.key_expr), sample.payload.to_bytes(), kind))
-            except queue.Full:  # the process loop is stuck; dropping keeps zenoh alive
-                pass
 
         self._subs.append(session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False)))
 
@@ -107,7 +107,10 @@ class Inbox:
 def fetch(session: zenoh.Session, selector: str, timeout: float) -> list[tuple[str, bytes]]:
     """Every reply to a get, as (key, payload); late joiners use it to catch up."""
     out = []
-    for reply in session.get(selector, timeout=timeout):
+    # Every queryable, every reply: gBest and stats are answered by many processes on many keys.
+    replies = session.get(selector, target=zenoh.QueryTarget.ALL,
+                          consolidation=zenoh.ConsolidationMode.NONE, timeout=timeout)
+    for reply in replies:
         if reply.ok is not None:
             out.append((str(reply.ok.key_expr), reply.ok.payload.to_bytes()))
     return out

@@ -61,7 +61,7 @@ class Table:
             raise self.fail(key, f"must be <= {hi}, got {v}")
         return float(v)
 
-    def int(self, key: str, default: int | None = None, lo: int | None = None) -> int:
+    def whole(self, key: str, default: int | None = None, lo: int | None = None) -> int:
         v = self.data.get(key, default)
         if v is None:
             raise self.fail(key, "is required")
@@ -71,7 +71,7 @@ class Table:
             raise self.fail(key, f"must be >= {lo}, got {v}")
         return v
 
-    def str(self, key: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
+    def text(self, key: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
         v = self.data.get(key, default)
         if not isinstance(v, str):
             raise self.fail(key, "is required" if v is None else "must be a string")
@@ -79,7 +79,7 @@ class Table:
             raise self.fail(key, f"must be one of {', '.join(choices)}, got {v!r}")
         return v
 
-    def bool(self, key: str, default: bool) -> bool:
+    def flag(self, key: str, default: bool) -> bool:
         v = self.data.get(key, default)
         if not isinstance(v, bool):
             raise self.fail(key, "must be true or false")
@@ -147,14 +147,14 @@ class ControllerConfig:
         t.reject_unknown(known)
         d = cls()
         return cls(
-            name=t.str("name", d.name, CONTROLLERS),
+            name=t.text("name", d.name, CONTROLLERS),
             w=t.num("w", d.w, 0.0, 1.5), c1=t.num("c1", d.c1, 0.0, 10.0), c2=t.num("c2", d.c2, 0.0, 10.0),
             v_max=t.num("v_max", d.v_max, 0.1, const.V_MAX),
             sample_time=t.num("sample_time", d.sample_time, 0.001, 1.0),
             steer_gain=t.num("steer_gain", d.steer_gain, 0.1, 100.0),
             obstacle_memory=t.num("obstacle_memory", d.obstacle_memory, 0.0),
             lookahead=t.num("lookahead", d.lookahead, 0.0),
-            resample=t.int("resample", d.resample, 0),
+            resample=t.whole("resample", d.resample, 0),
             park_margin=t.num("park_margin", d.park_margin, 0.0),
         )
 
@@ -189,7 +189,7 @@ def arena_limits(t: Table) -> Limits:
     return Limits(
         width=arena.num("width", const.ARENA_WIDTH, 10.0),
         height=arena.num("height", const.ARENA_HEIGHT, 10.0),
-        robots=robots.int("count", 6, 1),
+        robots=robots.whole("count", 6, 1),
         targets=max(1, len(t.tables("targets"))),
     )
 
@@ -203,7 +203,7 @@ def load_agent_config(path: str | Path, robot: int, zenoh: ZenohConfig, seed: in
         raise ConfigError(f"{t.source}: robots.count: robot id {robot} is not below {limits.robots}")
     return AgentConfig(
         robot=robot,
-        seed=t.int("seed", 0) if seed is None else seed,
+        seed=t.whole("seed", 0) if seed is None else seed,
         limits=limits,
         controller=ControllerConfig.from_table(t.table("controller")),
         zenoh=zenoh,

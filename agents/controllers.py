@@ -153,7 +153,7 @@ class PaperController:
         return Decision(left, right, tgt.target, claim, laws.pso_position(p, laws.clamp_norm(v, step_max)))
 
     def _draw(self, p: Vec, pb: Vec, gb: Vec) -> Vec:
-        r = self.rng.random(4)
+        r = self.rng.random(4).tolist()
         return laws.pso_velocity(self.velocity, p, pb, gb, r, self.cfg.w, self.cfg.c1, self.cfg.c2)
 
     @staticmethod

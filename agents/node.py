@@ -31,10 +31,16 @@ class AgentNode:
         self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
         # Replaced whole, never mutated, so zenoh's query threads read it without a lock.
         self._gbest_replies: dict[str, bytes] = {}
+        self.gbest_at_join = 0
+        self.generation = 1  # how many agents for this robot have run, as the swarm remembers it
+        self.peers: set[str] = set()
+        self.peers_lost = 0
 
     def stats(self) -> Stats:
         return Stats(self.name, dict(self.drops.counts),
-                     {"steps": self.core.steps, "stale_frames": self.core.stale_frames})
+                     {"steps": self.core.steps, "stale_frames": self.core.stale_frames,
+                      "generation": self.generation, "gbest_at_join": self.gbest_at_join,
+                      "peers_alive": len(self.peers), "peers_lost": self.peers_lost})
 
     def run(self, stop: Stop) -> None:
         cfg, core = self.cfg, self.core
@@ -50,8 +56,14 @@ class AgentNode:
             ]
             for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT):
                 self._on_gbest(key, payload)
+            self.gbest_at_join = len(core.gbest)
             if core.gbest:
                 log.info("robot %d joined with gBest %s", cfg.robot, list(core.gbest.values()))
+            for key, payload in fetch(s, keys.stats_key(keys.ROLE_AGENT, cfg.robot), GBEST_FETCH_TIMEOUT):
+                earlier = self.drops.decode(key, payload, Stats.decode, None)
+                if earlier is not None:
+                    self.generation = max(self.generation, int(earlier.figures.get("generation", 0)) + 1)
+            inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
             cmd_pub = s.declare_publisher(keys.cmd_key(cfg.robot), congestion_control=zenoh.CongestionControl.BLOCK)
             token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_AGENT, cfg.robot))
             stats_at = time.monotonic() + STATS_PERIOD
@@ -71,6 +83,8 @@ class AgentNode:
                             cmd_pub.put(out.command.encode())
                     elif kind == GBest.KIND:
                         self._on_gbest(key, payload)
+                    elif kind == "alive":
+                        self._on_peer(key, payload == b"1")
                     else:
                         report = self.drops.decode(key, payload, SensorReport.decode, cfg.limits)
                         if report is not None:
@@ -92,6 +106,16 @@ class AgentNode:
             return
         self.core.on_gbest(msg)
         self._publish_known()
+
+    def _on_peer(self, key: str, alive: bool) -> None:
+        if key == keys.alive_key(keys.ROLE_AGENT, self.cfg.robot):
+            return
+        if alive:
+            self.peers.add(key)
+        elif key in self.peers:
+            self.peers.discard(key)
+            self.peers_lost += 1
+            log.warning("peer %s lost", key)
 
     def _publish_known(self) -> None:
         self._gbest_replies = {keys.gbest_key(t): g.encode() for t, g in self.core.gbest.items()}

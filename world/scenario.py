@@ -90,9 +90,9 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
     clk = t.table("clock")
     clk.reject_unknown({"mode", "step", "lockstep_timeout", "command_timeout"})
     return Scenario(
-        name=t.str("name", Path(path).stem),
+        name=t.text("name", Path(path).stem),
         source=str(path),
-        seed=t.int("seed", 0) if seed is None else seed,
+        seed=t.whole("seed", 0) if seed is None else seed,
         limits=limits,
         home=home,
         min_spacing=robots.num("min_spacing", 12.0, const.ROBOT_DIAMETER),
@@ -100,7 +100,7 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         obstacles=tuple(obstacles),
         controller=ControllerConfig.from_table(t.table("controller")),
         time_limit=t.num("time_limit", 300.0, 1.0),
-        clock=clock or clk.str("mode", "lockstep", CLOCKS),
+        clock=clock or clk.text("mode", "lockstep", CLOCKS),
         step=clk.num("step", const.SAMPLE_TIME, 0.001, 1.0),
         lockstep_timeout=clk.num("lockstep_timeout", const.LOCKSTEP_TIMEOUT, 0.01),
         command_timeout=clk.num("command_timeout", const.COMMAND_TIMEOUT, 0.01),

@@ -175,11 +175,14 @@ class Arena:
         dt = self.sc.step
         prev = self.state[:, :2].copy()
         for i in range(self.n):
-            wheels = laws.reflex(int(self.sensors[i]))
-            if wheels is not None:
+            # Like the firmware: no fresh command, motors off, reflex included, so a robot
+            # whose host is gone stays put; with one, the reflex overrides it.
+            wheels = commands.get(i)
+            if wheels is None:
+                wheels = (0.0, 0.0)
+            elif (reflex := laws.reflex(int(self.sensors[i]))) is not None:
+                wheels = reflex
                 self.reflex_steps[i] += 1
-            else:
-                wheels = commands.get(i, (0.0, 0.0))
             x, y, th = self.state[i]
             self.state[i] = laws.drive(x, y, th, wheels[0], wheels[1], dt)
         self._collide()

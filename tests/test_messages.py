@@ -1,0 +1,106 @@
+"""Wire types: golden bytes, round trips and every kind of malformed input."""
+
+import math
+
+import msgpack
+import pytest
+
+from agents.messages import (
+    SCHEMA_VERSION,
+    BadMessage,
+    Frame,
+    GBest,
+    Limits,
+    Pose,
+    SensorReport,
+    Stats,
+    Target,
+    WheelCommand,
+)
+
+LIMITS = Limits(width=200.0, height=150.0, robots=6, targets=2)
+
+# Golden bytes: a change here changes the wire, and the schema version must move with it.
+GOLDEN = {
+    WheelCommand(3, 17, 4.5, -2.25):
+        "85a17601a5726f626f7403a373657111a46c656674cb4012000000000000a57269676874cbc002000000000000",
+    GBest(0, 2, 12.5, 100.0, 50.0, 1.0):
+        "87a17601a674617267657400a5726f626f7402a76669746e657373cb4029000000000000a178cb4059000000000000"
+        "a179cb4049000000000000a57374616d70cb3ff0000000000000",
+    SensorReport(1, 5, True, 9, 0.5):
+        "86a17601a5726f626f7401a46269747305a67265666c6578c3a373657109a57374616d70cb3fe0000000000000",
+    Frame(7, 0.28, (Pose(0, 10.0, 20.0, 0.5, 0.28),), (Target(0, 160.0, 110.0, 25.0),)):
+        "85a17601a373657107a57374616d70cb3fd1eb851eb851eca5706f736573919500cb4024000000000000cb403400"
+        "0000000000cb3fe0000000000000cb3fd1eb851eb851eca774617267657473919400cb4064000000000000cb405b"
+        "800000000000cb4039000000000000",
+}
+
+
+@pytest.mark.parametrize("msg", list(GOLDEN), ids=lambda m: type(m).__name__)
+def test_golden_bytes_and_round_trip(msg):
+    data = msg.encode()
+    assert data.hex() == GOLDEN[msg]
+    assert type(msg).decode(data, LIMITS) == msg
+
+
+def test_stats_round_trip():
+    s = Stats("agent/3", {"swarm/frame": 2}, {"steps": 10.0})
+    assert Stats.decode(s.encode()) == s
+
+
+def _raw(**fields):
+    return msgpack.packb({"v": SCHEMA_VERSION, **fields})
+
+
+CMD = {"robot": 1, "seq": 3, "left": 1.0, "right": 2.0}
+
+
+@pytest.mark.parametrize(("payload", "reason"), [
+    (b"\xc1\xff garbage", "not msgpack"),
+    (b"", "not msgpack"),
+    (msgpack.packb([1, 2, 3]), "not a map"),
+    (msgpack.packb({**CMD, "v": 99}), "schema version"),
+    (msgpack.packb(CMD), "schema version"),
+    (_raw(**{**CMD, "left": "fast"}), "not a number"),
+    (_raw(**{**CMD, "left": math.nan}), "not finite"),
+    (_raw(**{**CMD, "right": math.inf}), "not finite"),
+    (_raw(**{**CMD, "left": True}), "not a number"),
+    (_raw(**{**CMD, "robot": 42}), "unknown robot"),
+    (_raw(**{**CMD, "robot": -1}), "outside"),
+    (_raw(**{**CMD, "seq": 1.5}), "not an integer"),
+    (_raw(**{**CMD, "left": 1e6}), "beyond"),
+    (_raw(robot=1, seq=3, left=1.0), "missing field 'right'"),
+])
+def test_bad_commands_are_rejected_with_a_reason(payload, reason):
+    with pytest.raises(BadMessage, match=reason):
+        WheelCommand.decode(payload, LIMITS)
+
+
+@pytest.mark.parametrize(("poses", "reason"), [
+    ([[0, 500.0, 20.0, 0.0, 0.0]], "outside the arena"),
+    ([[0, 10.0, -50.0, 0.0, 0.0]], "outside the arena"),
+    ([[9, 10.0, 20.0, 0.0, 0.0]], "unknown robot"),
+    ([[0, 10.0, 20.0, 0.0]], "has 4 items"),
+    ([[0, 10.0, 20.0, math.nan, 0.0]], "not finite"),
+    ([[0, 1.0, 1.0, 0.0, 0.0], [0, 2.0, 2.0, 0.0, 0.0]], "twice"),
+    ("poses", "not a list"),
+])
+def test_bad_frames_are_rejected(poses, reason):
+    with pytest.raises(BadMessage, match=reason):
+        Frame.decode(_raw(seq=1, stamp=0.0, poses=poses, targets=[]), LIMITS)
+
+
+def test_bad_gbest_and_sensors():
+    with pytest.raises(BadMessage, match="negative"):
+        GBest.decode(_raw(target=0, robot=1, fitness=-1.0, x=1.0, y=1.0, stamp=0.0), LIMITS)
+    with pytest.raises(BadMessage, match="unknown target"):
+        GBest.decode(_raw(target=7, robot=1, fitness=1.0, x=1.0, y=1.0, stamp=0.0), LIMITS)
+    with pytest.raises(BadMessage, match="outside"):
+        SensorReport.decode(_raw(robot=1, bits=8, reflex=False, seq=0, stamp=0.0), LIMITS)
+    with pytest.raises(BadMessage, match="not a bool"):
+        SensorReport.decode(_raw(robot=1, bits=1, reflex=1, seq=0, stamp=0.0), LIMITS)
+
+
+def test_gbest_ties_go_to_the_lower_robot_id():
+    a, b = GBest(0, 1, 5.0, 0, 0, 0), GBest(0, 2, 5.0, 0, 0, 0)
+    assert a.beats(b) and not b.beats(a) and a.beats(None)

@@ -1,0 +1,162 @@
+"""The whole swarm over real Zenoh on loopback: world plus one process per robot."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import msgpack
+import zenoh
+from conftest import SCENARIOS, client_args, dump_logs, wait_for
+
+from agents import keys
+from agents.messages import Frame, Stats
+from swarm.launch import swarm_cmd
+
+PAPER1 = SCENARIOS / "paper-1-one-target.toml"
+GOOD_SEED = "5"  # a seed whose paper-controller run finishes in ~40 s simulated
+
+
+def test_swarm_run_completes_the_one_target_scenario(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", GOOD_SEED),
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["all_reached"], summary
+    assert summary["collisions"] == {"robot_robot": 0, "robot_wall": 0, "robot_obstacle": 0}
+    assert len(summary["reach_time_s"]) == summary["robots"] == 6
+    assert summary["time_to_all_reached_s"] == max(summary["reach_time_s"])
+    assert set(summary["dropped_messages"]) == {f"agent/{i}" for i in range(6)} | {"world/0"}
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    assert "6/6 robots reached" in proc.stdout
+
+
+def test_same_seed_same_run(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", "3"),
+                       check=True, capture_output=True, timeout=240)
+        s = json.loads((out / "summary.json").read_text())
+        runs.append({k: s[k] for k in ("reach_time_s", "path_length_cm", "collisions", "steps")})
+    assert runs[0] == runs[1]
+
+
+def _start_world_and_agents(fleet, router, out, n=6, seed=GOOD_SEED):
+    fleet.start("world", swarm_cmd("world", str(PAPER1), "--out", str(out), "--seed", seed,
+                                   *client_args(router)))
+    for i in range(n):
+        fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(PAPER1),
+                                            "--seed", seed, *client_args(router)))
+
+
+class Frames:
+    """The latest frame and every lost-agent notice, as a test process sees them."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.last: Frame | None = None
+        self.history: list[Frame] = []
+        self.gone: dict[str, float] = {}
+        self._subs = [
+            session.declare_subscriber(keys.FRAME, self._frame),
+            session.liveliness().declare_subscriber(keys.ALIVE_AGENTS, self._alive),
+        ]
+
+    def _frame(self, sample: zenoh.Sample) -> None:
+        self.last = Frame.decode(sample.payload.to_bytes())
+        self.history.append(self.last)
+
+    def _alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self.gone[str(sample.key_expr)] = time.monotonic()
+
+
+def test_killed_agent_leaves_the_rest_finishing_and_its_robot_stopped(fleet, router, client, tmp_path):
+    frames = Frames(client)
+    out = tmp_path / "world"
+    _start_world_and_agents(fleet, router, out)
+    wait_for(lambda: frames.last and frames.last.stamp > 3.0, 60, "3 s of simulated time")
+    killed_at = time.monotonic()
+    fleet.signal("agent/2", signal.SIGKILL)
+    key = keys.alive_key(keys.ROLE_AGENT, 2)
+    wait_for(lambda: key in frames.gone, 5, "the liveliness token to vanish")
+    assert frames.gone[key] - killed_at < 0.1, "a killed agent must be noticed within 100 ms"
+    fleet.children["world"].proc.wait(timeout=180)
+    assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["lost_agents"] == [2]
+    reached = [i for i, t in enumerate(summary["reach_time_s"]) if t is not None]
+    assert set(reached) >= {0, 1, 3, 4, 5}, summary
+    assert summary["collisions"]["robot_robot"] == 0
+    # From one frame after the world saw the loss, robot 2 stays where it stopped.
+    after = [f for f in frames.history if f.stamp > 3.5]
+    start, end = after[0].pose(2), after[-1].pose(2)
+    assert start and end
+    assert abs(start.x - end.x) + abs(start.y - end.y) < 1.0, (start, end)
+
+
+def test_restarted_agent_fetches_the_current_gbest(fleet, router, client, tmp_path):
+    claims: list[bytes] = []
+    _sub = client.declare_subscriber(keys.gbest_key(0), lambda s: claims.append(s.payload.to_bytes()))
+    _start_world_and_agents(fleet, router, tmp_path / "world")
+    wait_for(lambda: claims, 60, "a first gBest claim")
+    fleet.stop(["agent/0"])
+    fleet.start("agent/0-again", swarm_cmd("agent", "--id", "0", "--scenario", str(PAPER1),
+                                           "--seed", GOOD_SEED, *client_args(router)))
+
+    def joined() -> Stats | None:
+        for reply in client.get(keys.stats_key(keys.ROLE_AGENT, 0), timeout=1.0):
+            if reply.ok is not None:
+                st = Stats.decode(reply.ok.payload.to_bytes())
+                if st.figures.get("generation") == 2:
+                    return st
+        return None
+
+    st = wait_for(joined, 30, "the restarted agent's stats")
+    assert isinstance(st, Stats)
+    assert st.figures["gbest_at_join"] >= 1, "the restarted agent started blind"
+
+
+GARBAGE = r"""
+import sys, time, math, msgpack, zenoh
+from agents.bus import open_session
+from agents.config import ZenohConfig
+s = open_session(ZenohConfig(mode="client", connect=(sys.argv[1],)))
+junk = [b"", b"\xc1\xc1", b"\x00" * 300, msgpack.packb([1, 2]), msgpack.packb({"v": 1}),
+        msgpack.packb({"v": 7, "robot": 1}), msgpack.packb({"v": 1, "robot": 99, "seq": 1,
+        "left": 1.0, "right": 1.0}), msgpack.packb({"v": 1, "robot": 1, "seq": 1, "left": math.nan,
+        "right": 0.0}), msgpack.packb({"v": 1, "seq": 0, "stamp": 0.0, "poses": [[0, 1e9, 0, 0, 0]],
+        "targets": []})]
+keys_ = ["swarm/frame", "swarm/gbest/0", "swarm/gbest/9", "swarm/stats/agent/0"] + \
+        [f"swarm/{k}/{i}" for k in ("cmd", "sensors") for i in range(7)] + ["swarm/cmd/x"]
+try:
+    end = time.monotonic() + float(sys.argv[2])
+    while time.monotonic() < end:
+        for k in keys_:
+            for j in junk:
+                s.put(k, j)
+        time.sleep(0.01)
+finally:
+    s.close()
+"""
+
+
+def test_garbage_on_every_key_crashes_nobody(fleet, router, tmp_path):
+    out = tmp_path / "world"
+    fleet.start("garbage", [sys.executable, "-c", GARBAGE, router, "600"])
+    _start_world_and_agents(fleet, router, out)
+    fleet.children["world"].proc.wait(timeout=180)
+    assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
+    crashed = [(n, rc) for n, rc in fleet.exited() if n.startswith("agent")]
+    assert not crashed, crashed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["all_reached"], summary
+    dropped = summary["dropped_messages"]
+    assert all(sum(dropped[f"agent/{i}"].values()) > 0 for i in range(6)), dropped
+    assert sum(dropped["world/0"].values()) > 0
+    assert "swarm/frame" in dropped["agent/0"] and "swarm/gbest/0" in dropped["agent/0"]
+    assert msgpack  # the garbage script uses it too
