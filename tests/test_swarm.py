@@ -23,7 +23,7 @@ GOOD_SEED = "5"  # a seed whose paper-controller run finishes in ~40 s simulated
 def test_swarm_run_completes_the_one_target_scenario(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", GOOD_SEED),
-                          capture_output=True, text=True, timeout=240)
+                          check=False, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["all_reached"], summary

@@ -62,7 +62,7 @@ class WorldNode:
         key, payload, kind = item
         if kind == "alive":
             try:
-                role, ident = keys.alive_role_id(key)
+                _, ident = keys.alive_role_id(key)
                 robot = int(ident)
             except ValueError:
                 self.drops.add(key, "malformed liveliness key")
