@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-F64 = NDArray[np.float64]
+# cv2's stubs type arrays loosely (Mat | ndarray of any dtype); float64 arrays in practice.
+F64 = NDArray[Any]
 
 
 @dataclass(frozen=True)

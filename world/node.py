@@ -53,6 +53,9 @@ class WorldNode:
         self.missed = 0  # lockstep commands that timed out, and real-time ticks run late
         self.late_ticks = 0
         self.lost: list[int] = []
+        self.sent_at: dict[int, float] = {}  # real time: frame seq -> wall time it was published
+        self.latency: list[float] = []  # s, frame published -> that robot's command received
+        self.missed_ticks = 0  # real time: (tick, robot) pairs whose command came too late
 
     # --- inbox --------------------------------------------------------------------
     def _drain(self, inbox: Inbox, timeout: float) -> bool:
@@ -80,7 +83,11 @@ class WorldNode:
             if keys.cmd_key(cmd.robot) != key:
                 self.drops.add(key, f"command for robot {cmd.robot} on the wrong key")
             else:
-                self.latest[cmd.robot] = (cmd, time.monotonic())
+                now = time.monotonic()
+                self.latest[cmd.robot] = (cmd, now)
+                sent = self.sent_at.get(cmd.seq)
+                if sent is not None:
+                    self.latency.append(now - sent)
         return True
 
     # --- the loop -----------------------------------------------------------------
@@ -112,15 +119,18 @@ class WorldNode:
                 for i in range(sc.robots):
                     sensor_pubs[i].put(SensorReport(i, int(arena.sensors[i]), bool(arena.sensors[i]),
                                                     self._applied(i), arena.t).encode())
-                frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
                 if sc.clock == "lockstep":
+                    frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
                     commands = self._collect_lockstep(inbox, k, stop)
                 else:
+                    self.sent_at = {k: time.monotonic()}  # only this tick's answers count as on time
+                    frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
                     tick += sc.step
                     while (left := tick - time.monotonic()) > 0:
                         self._drain(inbox, left)
                     if time.monotonic() - tick > sc.step:
                         self.late_ticks += 1
+                    self.missed_ticks += sum(not self._answered(i, k) for i in self.alive)
                     commands = self._fresh(time.monotonic() - sc.command_timeout)
                 arena.step(commands)
                 if cfg.progress and time.monotonic() - last_progress > 1.0:
@@ -213,6 +223,8 @@ class WorldNode:
             "dropped_total": sum(sum(d.values()) for d in dropped.values()),
             "missed_commands": self.missed,
             "late_ticks": self.late_ticks,
+            "missed_ticks": self.missed_ticks,
+            "latency_ms": _percentiles(self.latency),
             "lost_agents": sorted(set(self.lost)),
         }
         moving = [m for m in a.targets if m.moves]
@@ -234,6 +246,14 @@ class WorldNode:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         trajectories(self.cfg.scenario, self.arena, out / "trajectories.png")
+
+
+def _percentiles(xs: list[float]) -> dict[str, float] | None:
+    if not xs:
+        return None
+    a = np.array(xs) * 1000.0
+    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
+            "max": round(float(a.max()), 3), "n": len(xs)}
 
 
 def main(cfg: WorldConfig) -> int:

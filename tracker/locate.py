@@ -1,0 +1,102 @@
+"""From detections to arena poses, and the honest ageing of robots not seen.
+
+Pure: plain data in, plain data out; the capture loop (`tracker.node`) and the
+tests drive it the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.messages import Frame, Pose
+from tracker import geometry as g
+from tracker.arena import ArenaConfig
+from tracker.detect import Detection
+
+# A camera pose whose corner markers reproject worse than this is a misdetection.
+MAX_CAMERA_RMS = 3.0  # px
+
+
+@dataclass(frozen=True)
+class Located:
+    camera: g.CameraPose | None  # None: not enough fixed markers seen yet
+    camera_rms: float  # px
+    robots: dict[int, tuple[float, float, float]]  # robot -> x, y (cm), heading (rad)
+    rejected: int  # robot markers seen but not used (outside the arena, duplicated)
+
+
+class Locator:
+    """Solves the camera from the fixed markers each frame (keeping the last good pose
+    when too few are seen) and puts each robot marker on its plane."""
+
+    def __init__(self, arena: ArenaConfig, intrinsics: g.Intrinsics | None) -> None:
+        self.arena = arena
+        self.intrinsics = intrinsics  # None: estimated from the first view of all fixed markers
+        self.camera: g.CameraPose | None = None
+        self._fixed = {c.id: g.marker_corners(c.x, c.y, arena.corner_size, c.heading, arena.corner_height)
+                       for c in arena.corners}
+        self._robot_of = arena.robot_of()
+
+    def locate(self, detections: list[Detection], size: tuple[int, int]) -> Located:
+        arena = self.arena
+        fixed = [d for d in detections if d.id in self._fixed]
+        rms = math.nan
+        if self.intrinsics is None and len(fixed) == len(self._fixed):
+            self.intrinsics = g.estimate_intrinsics(
+                size, np.concatenate([d.corners for d in fixed]),
+                np.concatenate([self._fixed[d.id] for d in fixed]))
+        intr = self.intrinsics
+        if intr is not None and len(fixed) >= 2:  # 8 coplanar points, not all on one line
+            pix = np.concatenate([d.corners for d in fixed])
+            obj = np.concatenate([self._fixed[d.id] for d in fixed])
+            try:
+                pose, rms = g.solve_camera(intr, pix, obj)
+            except ValueError:
+                pose, rms = None, math.inf
+            if pose is not None and rms <= MAX_CAMERA_RMS:
+                self.camera = pose
+        robots: dict[int, tuple[float, float, float]] = {}
+        rejected = 0
+        if self.camera is None or intr is None:
+            return Located(None, rms, robots, 0)
+        seen: dict[int, int] = {}
+        for d in detections:
+            robot = self._robot_of.get(d.id)
+            if robot is not None:
+                seen[robot] = seen.get(robot, 0) + 1
+        m = 10.0  # cm beyond the walls: agents drop a whole frame with a pose further out
+        for d in detections:
+            robot = self._robot_of.get(d.id)
+            if robot is None:
+                continue
+            if seen[robot] > 1:  # one robot id twice: a misread; neither copy can be trusted
+                rejected += 1
+                continue
+            xy = g.rays_to_plane(self.camera, g.normalise(intr, d.corners), arena.robot_height)
+            x, y, heading = g.marker_pose(xy)
+            if not (-m <= x <= arena.width + m and -m <= y <= arena.height + m):
+                rejected += 1
+                continue
+            robots[robot] = (x, y, g.wrap_angle(heading + arena.heading_offset))
+        return Located(self.camera, rms, robots, rejected)
+
+
+@dataclass
+class PoseBook:
+    """Every robot's last sighting. A robot not seen keeps its old stamp, so receivers
+    see it age; after `drop_after` it leaves the frames altogether."""
+
+    arena: ArenaConfig
+    last: dict[int, Pose] = field(default_factory=dict)
+    seq: int = 0
+
+    def frame(self, stamp: float, robots: dict[int, tuple[float, float, float]]) -> Frame:
+        for robot, (x, y, theta) in robots.items():
+            self.last[robot] = Pose(robot, x, y, theta, stamp)
+        self.last = {r: p for r, p in self.last.items() if stamp - p.stamp <= self.arena.drop_after}
+        frame = Frame(self.seq, stamp, tuple(self.last[r] for r in sorted(self.last)), self.arena.targets)
+        self.seq += 1
+        return frame

@@ -1,0 +1,241 @@
+"""The tracker process: camera frames in, `Frame` messages out on keys.FRAME.
+
+It publishes exactly what the simulated world publishes (agents cannot tell
+which is talking), holds the tracker liveliness token and answers for its
+counters like every other process. It subscribes to nothing, so it has no
+drops to count. A robot not seen keeps its last pose and old stamp (`PoseBook`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import cv2
+import numpy as np
+import zenoh
+
+from agents import keys
+from agents.bus import Stop, session_for
+from agents.config import ConfigError, ZenohConfig
+from agents.const import STATS_PERIOD
+from agents.messages import Frame, Stats
+from tracker import geometry as g
+from tracker.arena import ArenaConfig, load_arena
+from tracker.calibrate import load_calibration
+from tracker.detect import Detector
+from tracker.locate import Locator, PoseBook
+from tracker.preview import annotate
+
+log = logging.getLogger(__name__)
+
+PREVIEW_PERIOD = 1.0  # s wall, how often --preview's PNG is rewritten
+CAMERA_GIVE_UP = 5.0  # s wall without a frame from a live camera before the tracker stops
+
+
+class SourceError(ConfigError):
+    """A camera, file or stream that cannot be read. A ConfigError: the command line
+    named something unusable, so the CLI reports it the same way (exit 2)."""
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    camera: str  # device index, video file or stream URL
+    arena: ArenaConfig
+    intrinsics: g.Intrinsics | None  # None: estimated from the fixed markers (uncalibrated)
+    zenoh: ZenohConfig
+    dump: Path | None = None
+    preview: Path | None = None
+    video_out: Path | None = None
+    pace: bool = True  # read a video file at its own frame rate, like a camera
+
+
+def load_config(camera: str, arena: Path, calibration: Path | None, zenoh: ZenohConfig,
+                dump: Path | None = None, preview: Path | None = None, video_out: Path | None = None,
+                pace: bool = True) -> TrackerConfig:
+    return TrackerConfig(camera, load_arena(arena), load_calibration(calibration) if calibration else None,
+                         zenoh, dump, preview, video_out, pace)
+
+
+def open_source(source: str) -> tuple[cv2.VideoCapture, bool]:
+    """The capture and whether it is a file (finite, with its own clock)."""
+    if source.isdigit():
+        cap = cv2.VideoCapture(int(source))
+        if not cap.isOpened():
+            raise SourceError(f"camera {source}: no such camera (or it is busy)")
+        return cap, False
+    if "://" in source:
+        cap = cv2.VideoCapture(source)
+        if not cap.isOpened():
+            raise SourceError(f"{source}: cannot open the stream")
+        return cap, False
+    path = Path(source)
+    if not path.is_file():
+        raise SourceError(f"{source}: no such file (give a device index, a video file or a stream URL)")
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise SourceError(f"{source}: not a readable video file")
+    return cap, True
+
+
+class _Outputs:
+    """--dump, --preview and --video-out, closed on every exit path."""
+
+    def __init__(self, cfg: TrackerConfig) -> None:
+        self.cfg = cfg
+        self.dump: IO[str] | None = cfg.dump.open("w") if cfg.dump else None
+        self.video: cv2.VideoWriter | None = None
+        self.preview_at = 0.0
+        self.last_preview: np.ndarray | None = None
+
+    def poses(self, frame: Frame) -> None:
+        if self.dump is None:
+            return
+        for p in frame.poses:
+            self.dump.write(json.dumps({"seq": frame.seq, "frame_stamp": frame.stamp, "robot": p.robot,
+                                        "x": p.x, "y": p.y, "theta": p.theta, "stamp": p.stamp,
+                                        "seen": p.stamp == frame.stamp}) + "\n")
+
+    @property
+    def wants_image(self) -> bool:
+        return self.cfg.preview is not None or self.cfg.video_out is not None
+
+    def image(self, img: np.ndarray, fps: float) -> None:
+        if self.cfg.video_out is not None:
+            if self.video is None:
+                h, w = img.shape[:2]
+                self.video = cv2.VideoWriter(str(self.cfg.video_out), cv2.VideoWriter.fourcc(*"MJPG"), fps, (w, h))
+                if not self.video.isOpened():
+                    raise SourceError(f"{self.cfg.video_out}: cannot write a video there")
+            self.video.write(img)
+        if self.cfg.preview is not None:
+            self.last_preview = img
+            if time.monotonic() >= self.preview_at:
+                self.write_preview()
+                self.preview_at = time.monotonic() + PREVIEW_PERIOD
+
+    def write_preview(self) -> None:
+        if self.cfg.preview is None or self.last_preview is None:
+            return
+        # Written aside and renamed, so a viewer never sees half a PNG.
+        tmp = self.cfg.preview.with_name(self.cfg.preview.name + ".tmp.png")
+        cv2.imwrite(str(tmp), self.last_preview)
+        os.replace(tmp, self.cfg.preview)
+
+    def close(self) -> None:
+        self.write_preview()
+        if self.dump is not None:
+            self.dump.close()
+        if self.video is not None:
+            self.video.release()
+
+
+class TrackerNode:
+    def __init__(self, cfg: TrackerConfig) -> None:
+        self.cfg = cfg
+        self.detector = Detector(cfg.arena.dictionary)
+        self.locator = Locator(cfg.arena, cfg.intrinsics)
+        self.book = PoseBook(cfg.arena)
+        self.frames = 0
+        self.sightings = 0
+        self.rejected = 0
+        self.no_arena = 0  # frames before the fixed markers gave a camera pose
+        self.busy = 0.0  # s wall spent detecting and locating
+
+    def stats(self) -> Stats:
+        n = max(1, self.frames)
+        return Stats(f"{keys.ROLE_TRACKER}/0", {}, {
+            "frames": self.frames, "sightings": self.sightings, "rejected": self.rejected,
+            "no_arena_frames": self.no_arena, "seen_fraction": self.sightings / (n * self.cfg.arena.robots),
+            "ms_per_frame": 1000 * self.busy / n})
+
+    def run(self, stop: Stop) -> None:
+        cfg = self.cfg
+        cap, is_file = open_source(cfg.camera)
+        out = _Outputs(cfg)
+        try:
+            fps = cap.get(cv2.CAP_PROP_FPS)
+            fps = fps if 1.0 <= fps <= 1000.0 else 30.0
+            with session_for(cfg.zenoh) as s:
+                pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.DROP)
+                stats_key = keys.stats_key(keys.ROLE_TRACKER, 0)
+                stats_q = s.declare_queryable(stats_key, lambda q: q.reply(q.key_expr, self.stats().encode()))
+                token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_TRACKER, 0))
+                log.info("tracker reading %s (%s, %.1f fps)", cfg.camera, "file" if is_file else "live", fps)
+                self._loop(stop, cap, is_file, fps, out, lambda f: pub.put(f.encode()),
+                           lambda: s.put(stats_key, self.stats().encode()))
+                s.put(stats_key, self.stats().encode())
+                token.undeclare()
+                stats_q.undeclare()
+                pub.undeclare()
+        finally:
+            out.close()
+            cap.release()
+        st = self.stats().figures
+        log.info("tracker done: %d frames, robots seen %.1f %%, %.1f ms a frame", self.frames,
+                 100 * st["seen_fraction"], st["ms_per_frame"])
+
+    def _loop(self, stop: Stop, cap: cv2.VideoCapture, is_file: bool, fps: float, out: _Outputs,
+              publish: Any, publish_stats: Any) -> None:
+        wall0 = time.monotonic()
+        last_frame_at = wall0
+        stats_at = wall0 + STATS_PERIOD
+        index = 0
+        while not stop:
+            ok, img = cap.read()
+            if not ok:
+                if is_file:
+                    if index == 0:
+                        raise SourceError(f"{self.cfg.camera}: no frames could be decoded")
+                    return
+                if time.monotonic() - last_frame_at > CAMERA_GIVE_UP:
+                    raise SourceError(f"{self.cfg.camera}: no frame for {CAMERA_GIVE_UP:.0f} s")
+                stop.event.wait(0.01)
+                continue
+            last_frame_at = time.monotonic()
+            # A file's frames carry its own clock; a live frame is stamped when it arrives.
+            stamp = index / fps if is_file else time.time()
+            if is_file and self.cfg.pace:
+                left = wall0 + index / fps - time.monotonic()
+                if left > 0 and stop.event.wait(left):
+                    return
+            index += 1
+            self.step(img, stamp, publish, out, fps)
+            if time.monotonic() >= stats_at:
+                publish_stats()
+                stats_at = time.monotonic() + STATS_PERIOD
+
+    def step(self, img: np.ndarray, stamp: float, publish: Any, out: _Outputs, fps: float) -> Frame:
+        t0 = time.perf_counter()
+        h, w = img.shape[:2]
+        if self.locator.intrinsics is not None and self.locator.intrinsics.size != (w, h):
+            try:
+                self.locator.intrinsics = self.locator.intrinsics.scaled((w, h))
+            except ValueError as exc:
+                raise SourceError(f"{self.cfg.camera}: {exc}") from None
+        detections = self.detector.detect(img)
+        located = self.locator.locate(detections, (w, h))
+        self.busy += time.perf_counter() - t0
+        if located.camera is None:
+            self.no_arena += 1
+            if self.no_arena in (1, 100):
+                log.warning("fixed markers not seen well enough to place the arena (frame %d)", self.frames)
+        frame = self.book.frame(stamp, located.robots)
+        publish(frame)
+        self.frames += 1
+        self.sightings += len(located.robots)
+        self.rejected += located.rejected
+        out.poses(frame)
+        if out.wants_image:
+            out.image(annotate(img, self.cfg.arena, self.locator.intrinsics, located, detections, stamp), fps)
+        return frame
+
+
+def main(cfg: TrackerConfig) -> int:
+    TrackerNode(cfg).run(Stop().install())
+    return 0

@@ -1,0 +1,208 @@
+"""Synthetic overhead frames with known ground truth, for tests and the benchmark.
+
+A pinhole camera (with lens distortion) above the arena; every flat thing
+(floor, fixed markers, robot tops at their height, a ChArUco board) is warped
+in through the homography of its own plane, then the image gets uneven light,
+distortion, blur and sensor noise. Every random draw comes from the caller's
+generator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.const import ROBOT_DIAMETER
+from tracker import geometry as g
+from tracker.arena import ArenaConfig
+from tracker.detect import dictionary
+
+Image = NDArray[np.uint8]
+# cv2's stubs type every array loosely; these modules pass float32 images around.
+Floats = NDArray[Any]
+
+
+@dataclass(frozen=True)
+class Rig:
+    intrinsics: g.Intrinsics
+    pose: g.CameraPose
+
+
+@dataclass(frozen=True)
+class RobotTruth:
+    robot: int
+    x: float  # cm, marker centre
+    y: float  # cm
+    theta: float  # rad, robot heading
+
+
+def random_rig(arena: ArenaConfig, size: tuple[int, int], rng: np.random.Generator,
+               height: tuple[float, float] = (230.0, 270.0), tilt_deg: tuple[float, float] = (2.0, 8.0),
+               distortion: bool = True) -> Rig:
+    """A camera 2.3-2.7 m up, tilted a few degrees, turned a little, looking at the arena centre."""
+    w, h = size
+    f = 0.72 * w * rng.uniform(0.97, 1.03)  # ~67 deg horizontal field: the arena and its markers fit
+    k = np.array([[f, 0, (w - 1) / 2 + rng.uniform(-10, 10)], [0, f, (h - 1) / 2 + rng.uniform(-10, 10)],
+                  [0, 0, 1]])
+    dist = (np.array([rng.uniform(-0.12, -0.05), rng.uniform(0.0, 0.05), 0.0, 0.0, 0.0])
+            if distortion else np.zeros(5))
+    z = rng.uniform(*height)
+    tilt = math.radians(rng.uniform(*tilt_deg))
+    az = rng.uniform(0, 2 * math.pi)
+    centre = np.array([arena.width / 2, arena.height / 2, 0.0])
+    eye = centre + np.array([z * math.tan(tilt) * math.cos(az), z * math.tan(tilt) * math.sin(az), z])
+    pose = g.CameraPose.look_at(eye, centre + np.array([rng.uniform(-5, 5), rng.uniform(-5, 5), 0]),
+                                yaw=math.radians(rng.uniform(-4, 4)))
+    return Rig(g.Intrinsics(k, dist, size), pose)
+
+
+def random_robots(arena: ArenaConfig, rng: np.random.Generator, spacing: float = 12.0,
+                  margin: float = 10.0) -> list[RobotTruth]:
+    """Every robot somewhere on the floor, apart from each other and clear of the fixed markers."""
+    out: list[RobotTruth] = []
+    keep_out = [(c.x, c.y) for c in arena.corners]
+    while len(out) < arena.robots:
+        x = rng.uniform(margin, arena.width - margin)
+        y = rng.uniform(margin, arena.height - margin)
+        theta = rng.uniform(-math.pi, math.pi)
+        if all(math.hypot(x - r.x, y - r.y) >= spacing for r in out) and \
+                all(math.hypot(x - cx, y - cy) >= arena.corner_size + spacing for cx, cy in keep_out):
+            out.append(RobotTruth(len(out), x, y, theta))
+    return out
+
+
+def _plane_homography(rig: Rig, z: float) -> Floats:
+    """Arena (x, y) on the plane at height z -> ideal (undistorted) pixels."""
+    r, t = rig.pose.rotation, rig.pose.translation
+    return rig.intrinsics.matrix @ np.column_stack([r[:, 0], r[:, 1], r[:, 2] * z + t])
+
+
+def _paste(canvas: Floats, tex: Floats, mask: Floats,
+           dst: Floats) -> None:
+    """Warp `tex` so its outer corners (TL, TR, BR, BL) land on pixels `dst`, blending by `mask`."""
+    h, w = tex.shape
+    x0, y0 = np.floor(dst.min(axis=0)).astype(int) - 2
+    x1, y1 = np.ceil(dst.max(axis=0)).astype(int) + 2
+    ch, cw = canvas.shape
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, cw), min(y1, ch)
+    if x1 <= x0 or y1 <= y0:
+        return
+    # Pixel centres sit at integers, so a texture's outer edges are at -0.5 and size-0.5.
+    src = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]], np.float32)
+    hm = cv2.getPerspectiveTransform(src, (dst - [x0, y0]).astype(np.float32))
+    size = (int(x1 - x0), int(y1 - y0))
+    warped = cv2.warpPerspective(tex, hm, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    alpha = cv2.warpPerspective(mask, hm, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    roi = canvas[y0:y1, x0:x1]
+    roi += alpha * (warped - roi)
+
+
+def _marker_tile(dict_name: str, marker_id: int, cell: int, pad_cells: float,
+                 disc: bool) -> tuple[Floats, Floats, float]:
+    """A white tile (disc or square) with the marker centred on it, its mask, and the tile's
+    side in marker-side units."""
+    d = dictionary(dict_name)
+    cells = d.markerSize + 2
+    marker = cv2.aruco.generateImageMarker(d, marker_id, cells * cell, borderBits=1)
+    pad = max(1, round(pad_cells * cell))
+    side = cells * cell + 2 * pad
+    tile = np.full((side, side), 245.0, np.float32)
+    tile[pad:pad + cells * cell, pad:pad + cells * cell] = marker.astype(np.float32) * (230 / 255) + 12
+    mask = np.ones((side, side), np.float32)
+    if disc:
+        yy, xx = np.mgrid[0:side, 0:side]
+        r = (side - 1) / 2
+        mask = np.clip(r + 0.5 - np.hypot(xx - r, yy - r), 0, 1).astype(np.float32)
+    return tile, mask, side / (cells * cell)
+
+
+class Renderer:
+    """Frames of one arena seen by one rig. Costly set-up (floor, light, distortion maps)
+    happens once."""
+
+    def __init__(self, arena: ArenaConfig, rig: Rig, rng: np.random.Generator, blur: float = 0.8,
+                 noise: float = 3.0, jpeg: int | None = None) -> None:
+        self.arena, self.rig, self.blur, self.noise, self.jpeg = arena, rig, blur, noise, jpeg
+        w, h = rig.intrinsics.size
+        intr = rig.intrinsics
+        # Floor: mottled grey at 2 px/cm; the world beyond the arena is darker.
+        ppc = 2.0
+        fw, fh = int(arena.width * ppc), int(arena.height * ppc)
+        blobs = cv2.resize(rng.uniform(-1, 1, (fh // 20 + 2, fw // 20 + 2)).astype(np.float32), (fw, fh),
+                           interpolation=cv2.INTER_CUBIC)
+        floor = (135 + 18 * blobs + rng.normal(0, 4, (fh, fw))).astype(np.float32)
+        # Floor texture row 0 is the arena's far edge (y = height): images have y down.
+        to_tex = np.array([[ppc, 0, -0.5], [0, -ppc, arena.height * ppc - 0.5], [0, 0, 1]])
+        hm = _plane_homography(rig, 0.0) @ np.linalg.inv(to_tex)
+        self.base = cv2.warpPerspective(floor, hm, (w, h), flags=cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_CONSTANT, borderValue=70.0)
+        f = intr.matrix[0, 0]
+        centre_depth = float(np.linalg.norm(rig.pose.centre))
+        self._cell = {size: max(2, math.ceil(size * f / centre_depth / (dictionary(arena.dictionary).markerSize + 2)))
+                      for size in (arena.corner_size, arena.robot_size)}
+        for c in arena.corners:
+            self._put(self.base, c.id, arena.corner_size, c.x, c.y, c.heading, arena.corner_height, 0.5,
+                      disc=False)
+        # Uneven light: a tilted gradient, a soft hot spot and vignetting, 0.55-1.2 of nominal.
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        gx, gy = rng.uniform(-0.25, 0.25, 2)
+        spot = np.exp(-(((xx - rng.uniform(0, w)) ** 2 + (yy - rng.uniform(0, h)) ** 2) / (2 * (0.25 * w) ** 2)))
+        vignette = 1 - 0.25 * (((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (w / 2)) ** 2)
+        self.light = np.clip((0.85 + gx * (xx / w - 0.5) + gy * (yy / h - 0.5) + 0.25 * spot) * vignette,
+                             0.5, 1.25).astype(np.float32)
+        self._maps: tuple[Floats, Floats] | None = None
+        if np.any(intr.dist):
+            self._maps = cv2.initInverseRectificationMap(intr.matrix, intr.dist, np.eye(3), intr.matrix,
+                                                         (w, h), cv2.CV_32FC1)
+
+    def _put(self, canvas: Floats, marker_id: int, size: float, x: float, y: float,
+             heading: float, z: float, pad_cells: float, disc: bool) -> None:
+        tile, mask, scale = _marker_tile(self.arena.dictionary, marker_id, self._cell[size], pad_cells, disc)
+        corners = g.marker_corners(x, y, size * scale, heading, z)
+        dst = cv2.perspectiveTransform(corners[:, :2].reshape(-1, 1, 2), _plane_homography(self.rig, z))
+        _paste(canvas, tile, mask, dst.reshape(4, 2))
+
+    def render(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+        a = self.arena
+        img = self.base.copy()
+        cells = dictionary(a.dictionary).markerSize + 2
+        pad = (ROBOT_DIAMETER / a.robot_size - 1) * cells / 2  # the 7 cm robot top around the marker
+        for r in robots:
+            self._put(img, a.robot_markers[r.robot], a.robot_size, r.x, r.y, r.theta - a.heading_offset,
+                      a.robot_height, pad, disc=True)
+        return self.finish(img, rng)
+
+    def finish(self, ideal: Floats, rng: np.random.Generator) -> Image:
+        img = ideal * self.light
+        if self._maps is not None:
+            img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderValue=0.0)
+        if self.blur > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.blur)
+        img += rng.normal(0.0, self.noise, img.shape).astype(np.float32)
+        out = np.clip(img, 0, 255).astype(np.uint8)
+        if self.jpeg is not None:
+            _, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg])
+            out = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+        return cv2.cvtColor(out, cv2.COLOR_GRAY2BGR)
+
+
+def board_view(renderer: Renderer, board: cv2.aruco.CharucoBoard, pose: g.CameraPose,
+               rng: np.random.Generator, px_per_square: int = 60) -> Image:
+    """A ChArUco board (board coordinates: x right, y down, cm) held where `pose` puts it
+    (board -> camera), over a plain background, through the renderer's lens and light."""
+    cols, rows = board.getChessboardSize()
+    sq = board.getSquareLength()
+    tex = board.generateImage((cols * px_per_square, rows * px_per_square), marginSize=0).astype(np.float32)
+    tex = tex * (230 / 255) + 12
+    corners = np.array([[0, 0, 0], [cols * sq, 0, 0], [cols * sq, rows * sq, 0], [0, rows * sq, 0]], float)
+    rig = renderer.rig
+    dst = g.project(rig.intrinsics, pose, corners, distort=False)
+    w, h = rig.intrinsics.size
+    canvas = np.full((h, w), 90.0, np.float32)
+    _paste(canvas, tex, np.ones_like(tex), dst)
+    return renderer.finish(canvas, rng)
