@@ -64,6 +64,29 @@ def parser() -> argparse.ArgumentParser:
 
     ro = sub.add_parser("router", help="a Zenoh router")
     _zenoh_args(ro, mode="router")
+
+    t = sub.add_parser("tracker", help="the overhead camera: ArUco markers to robot poses on the frame key")
+    t.add_argument("action", nargs="?", choices=("track", "calibrate"), default="track",
+                   help="track (default), or calibrate the camera from a ChArUco board")
+    t.add_argument("--camera", required=True, metavar="SOURCE", help="device index, video file or stream URL")
+    t.add_argument("--arena", type=Path, help="arena TOML: size, fixed and robot markers, targets (track)")
+    t.add_argument("--calibration", type=Path, metavar="FILE.toml",
+                   help="camera intrinsics: read when tracking, written by calibrate")
+    t.add_argument("--dump", type=Path, metavar="FILE.jsonl", help="also write every published pose here")
+    t.add_argument("--preview", type=Path, metavar="FILE.png", help="annotated latest frame, rewritten each second")
+    t.add_argument("--video-out", type=Path, metavar="FILE.avi", help="annotated video (MJPG)")
+    t.add_argument("--no-pace", dest="pace", action="store_false",
+                   help="read a video file as fast as possible, not at its frame rate")
+    t.add_argument("--squares", default="7x5", help="calibrate: board squares, COLUMNSxROWS")
+    t.add_argument("--square-size", type=float, default=3.0, help="calibrate: square side, cm")
+    t.add_argument("--marker-size", type=float, default=2.2, help="calibrate: marker side, cm")
+    t.add_argument("--board-dictionary", default="DICT_5X5_100", help="calibrate: the board's ArUco dictionary")
+    _zenoh_args(t)
+
+    gw = sub.add_parser("gateway", help="the radio gateway: command and sensor keys <-> XBee frames on a serial port")
+    gw.add_argument("--port", required=True, help="pyserial port or URL: /dev/ttyUSB0, a pty, loop://")
+    gw.add_argument("--robots", type=Path, required=True, help="robots TOML: robot id -> XBee address, radio mode")
+    _zenoh_args(gw)
     return p
 
 
@@ -103,6 +126,25 @@ def dispatch(a: argparse.Namespace) -> int:
         if not a.listen:
             a.listen = ["tcp/127.0.0.1:7447"]
         return router.main(_zenoh(a))
+    if a.command == "tracker":
+        from tracker import calibrate
+        from tracker import node as tracker_node
+
+        if a.action == "calibrate":
+            if a.calibration is None:
+                raise ConfigError("calibrate needs --calibration FILE.toml to write")
+            board = calibrate.BoardSpec(calibrate.parse_squares(a.squares), a.square_size, a.marker_size,
+                                        a.board_dictionary)
+            return calibrate.main(calibrate.CalibrateConfig(a.camera, a.calibration, board))
+        if a.arena is None:
+            raise ConfigError("--arena FILE.toml is required")
+        return tracker_node.main(tracker_node.load_config(a.camera, a.arena, a.calibration, _zenoh(a), a.dump,
+                                                          a.preview, a.video_out, a.pace))
+    if a.command == "gateway":
+        from gateway import node as gateway_node
+        from gateway.config import load_gateway_config
+
+        return gateway_node.main(load_gateway_config(a.robots, a.port, _zenoh(a)))
     raise AssertionError(a.command)
 
 

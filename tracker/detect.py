@@ -26,9 +26,11 @@ class Detector:
     def __init__(self, dictionary_name: str) -> None:
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_CONTOUR
-        # A 4 cm marker at 2.5 m is ~22 px, under 4 px a cell: the default 4 px/cell bit sampling
-        # misread ~2 % of them on synthetic 1080p frames, 8 px/cell none (for ~2 ms a frame).
+        # A 4 cm marker at 2.5 m is ~22 px, under 4 px a cell. Reading its bits at 8 px/cell
+        # (default 4) and only from the middle 40 % of each cell (default 74 %), since blur bleeds
+        # across cell edges, took synthetic 1080p detection from ~96 % to ~99 %.
         params.perspectiveRemovePixelPerCell = 8
+        params.perspectiveRemoveIgnoredMarginPerCell = 0.3
         self._detector = cv2.aruco.ArucoDetector(dictionary(dictionary_name), params)
 
     def detect(self, image: NDArray[np.uint8]) -> list[Detection]:

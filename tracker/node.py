@@ -64,6 +64,8 @@ def load_config(camera: str, arena: Path, calibration: Path | None, zenoh: Zenoh
 
 def open_source(source: str) -> tuple[cv2.VideoCapture, bool]:
     """The capture and whether it is a file (finite, with its own clock)."""
+    # OpenCV's own warnings on a failed open say less than our error does.
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     if source.isdigit():
         cap = cv2.VideoCapture(int(source))
         if not cap.isOpened():
@@ -162,6 +164,7 @@ class TrackerNode:
             fps = cap.get(cv2.CAP_PROP_FPS)
             fps = fps if 1.0 <= fps <= 1000.0 else 30.0
             with session_for(cfg.zenoh) as s:
+                # A camera cannot wait: a slow link drops a frame rather than stall the capture.
                 pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.DROP)
                 stats_key = keys.stats_key(keys.ROLE_TRACKER, 0)
                 stats_q = s.declare_queryable(stats_key, lambda q: q.reply(q.key_expr, self.stats().encode()))
