@@ -82,7 +82,8 @@ class FrameSplitter:
 
     def feed(self, data: bytes) -> list[bytes]:
         out: list[bytes] = []
-        for b in data:
+        for byte in data:
+            b = byte
             if b == pl.FRAME_START:
                 if self._in_frame:
                     self.counts["truncated"] += 1
