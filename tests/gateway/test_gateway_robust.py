@@ -1,0 +1,101 @@
+"""Garbage, corrupted and cut frames on the port, and the port vanishing (USB unplug)."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import zenoh
+from conftest import Publisher, Seen, address, robots_toml, start_gateway
+from xbee_sim import SimXBee
+
+from gateway import payload as pl
+from swarm.launch import Fleet
+from tests.conftest import dump_logs, wait_for
+
+T = 15.0  # s wall
+
+
+def status(robot: int, bits: int, seq: int = 0) -> bytes:
+    return pl.Status(robot, bits, bits != 0, False, False, seq, 0, 0, 0).encode()
+
+
+def test_resyncs_after_garbage_bad_checksums_and_truncation(tmp_path: Path, fleet: Fleet, router: str,
+                                                            client: zenoh.Session, sim_xbee: SimXBee, seen: Seen):
+    sim_xbee.add_robot(address(0))
+    start_gateway(fleet, router, str(sim_xbee.path), robots_toml(tmp_path / "r.toml", [0], "packed"))
+    wait_for(lambda: seen.figure("link_up") == 1.0, T, "link up")
+    from digi.xbee.models.address import XBee64BitAddress
+    from digi.xbee.packets.raw import RX64Packet
+
+    def good(bits: int) -> bytes:
+        src = XBee64BitAddress.from_hex_string(address(0))
+        return bytes(RX64Packet(src, 40, 0, rf_data=bytearray(status(0, bits))).output(escaped=True))
+
+    rng = random.Random(5)
+    stream = bytearray()
+    sent_bits = []
+    n_bad_sum = n_cut = 0
+    for k in range(40):
+        bits = k % 8
+        frame = bytearray(good(bits))
+        r = rng.random()
+        if r < 0.25:
+            frame[-1] ^= 0x01  # checksum (never an escape pair: flipping bit 0 of a checksum byte)
+            if frame[-2] == pl.FRAME_ESCAPE:
+                frame[-1] ^= 0x01  # leave escaped checksums alone; keep it good
+                sent_bits.append(bits)
+            else:
+                n_bad_sum += 1
+        elif r < 0.45:
+            stream += frame[: rng.randrange(4, len(frame) - 2)]  # cut short by the next frame's 0x7E
+            n_cut += 1
+            frame = bytearray(good(bits))
+            sent_bits.append(bits)
+        else:
+            sent_bits.append(bits)
+        stream += bytes(b for b in rng.randbytes(rng.randrange(0, 12)) if b != pl.FRAME_START)  # line noise
+        stream += frame
+    sim_xbee.to_gateway(bytes(stream))
+    try:
+        wait_for(lambda: len(seen.reports_of(0)) >= len(sent_bits), T, "every intact report published")
+        assert [r.bits for r in seen.reports_of(0)] == sent_bits
+        wait_for(lambda: (seen.figure("reports") or 0) >= len(sent_bits), T, "stats caught up")
+        assert seen.figure("bad_checksum") == n_bad_sum
+        assert seen.figure("truncated") == n_cut
+        assert (seen.figure("garbage_bytes") or 0) > 0
+        assert seen.figure("bad_frames") == n_bad_sum + n_cut
+    except AssertionError:
+        print(dump_logs(fleet))
+        raise
+    # wrong-length / unknown payloads and unknown sources are counted, not published
+    sim_xbee.robot_says(address(0), b"\x81\x00")
+    sim_xbee.robot_says("0013A200DEADBEEF", status(0, 1))
+    sim_xbee.robot_says(address(0), status(3, 1))  # robot 0's radio, robot 3's firmware
+    wait_for(lambda: seen.figure("bad_payload") == 1 and seen.figure("unknown_source") == 1
+             and seen.figure("id_mismatch") == 1, T, "bad payloads counted")
+    assert len(seen.reports_of(0)) == len(sent_bits)
+
+
+def test_survives_unplug_and_replug(tmp_path: Path, fleet: Fleet, router: str, client: zenoh.Session,
+                                    sim_xbee: SimXBee, seen: Seen):
+    robot = sim_xbee.add_robot(address(0))
+    start_gateway(fleet, router, str(sim_xbee.path), robots_toml(tmp_path / "r.toml", [0], "unicast"))
+    try:
+        wait_for(lambda: seen.figure("link_up") == 1.0, T, "link up")
+        with Publisher(client, {0: (3.0, 3.0)}):
+            wait_for(lambda: len(robot.received) > 3, T, "commands flowing")
+            sim_xbee.unplug()
+            wait_for(lambda: seen.figure("link_up") == 0.0, T, "the gateway to notice the unplug")
+            wait_for(lambda: (seen.figure("frames_unsent") or 0) > 0, T, "commands counted as unsent")
+            n = len(robot.received)
+            sim_xbee.plug()  # a new pty behind the same path, like udev's by-id link
+            wait_for(lambda: seen.figure("link_up") == 1.0 and seen.figure("connects") == 2.0, T,
+                     "the link back without a restart")
+            wait_for(lambda: len(robot.received) > n + 3, T, "commands flowing again")
+        sim_xbee.robot_says(address(0), status(0, 4, 1))
+        wait_for(lambda: any(r.bits == 4 for r in seen.reports_of(0)), T, "reports flowing again")
+        assert fleet.children["gateway"].proc.poll() is None
+    except AssertionError:
+        print(dump_logs(fleet))
+        raise
