@@ -65,9 +65,9 @@ def save_calibration(path: Path, intr: g.Intrinsics, rms: float, views: int, boa
         "[camera]\n"
         f"width = {intr.size[0]}   # px, the image size calibrated; other sizes of the same aspect scale\n"
         f"height = {intr.size[1]}\n"
-        f"fx = {k[0, 0]!r}  # px\nfy = {k[1, 1]!r}\ncx = {k[0, 2]!r}\ncy = {k[1, 2]!r}\n"
+        f"fx = {float(k[0, 0])!r}  # px\nfy = {float(k[1, 1])!r}\ncx = {float(k[0, 2])!r}\ncy = {float(k[1, 2])!r}\n"
         f"dist = [{', '.join(repr(float(v)) for v in d)}]  # OpenCV order: k1, k2, p1, p2, k3\n"
-        f"rms = {rms!r}  # px, reprojection error of the fit\n")
+        f"rms = {float(rms)!r}  # px, reprojection error of the fit\n")
 
 
 def load_calibration(path: Path) -> g.Intrinsics:
