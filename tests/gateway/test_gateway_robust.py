@@ -96,6 +96,8 @@ def test_survives_unplug_and_replug(tmp_path: Path, fleet: Fleet, router: str, c
         sim_xbee.robot_says(address(0), status(0, 4, 1))
         wait_for(lambda: any(r.bits == 4 for r in seen.reports_of(0)), T, "reports flowing again")
         assert fleet.children["gateway"].proc.poll() is None
+        fleet.stop(["gateway"])
+        assert fleet.children["gateway"].proc.returncode == 0  # SIGTERM: loop ends, zenoh session closed
     except AssertionError:
         print(dump_logs(fleet))
         raise
