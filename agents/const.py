@@ -20,8 +20,9 @@ SENSOR_RANGE: Final = 5.0  # cm, Sharp GP2Y0D805Z0F fixed 50 mm
 # only "front, right side and left side"; 45 deg covers the corners a 90 deg
 # side sensor leaves blind).
 SENSOR_ANGLES: Final = (math.radians(45.0), 0.0, math.radians(-45.0))  # rad
-# Each Sharp beam is modelled as rays this far either side of its axis.
-SENSOR_HALF_BEAM: Final = math.radians(12.0)  # rad
+# Each sensor's field is modelled as five rays spread this far either side of its
+# axis, so the three fields meet and no corner slips between them to the body.
+SENSOR_HALF_BEAM: Final = math.radians(22.5)  # rad
 
 # --- The reflex (paper Table 1) ----------------------------------------------
 # Sensor bits as the robot reports them: bit 2 left, bit 1 front, bit 0 right.

@@ -22,6 +22,7 @@ from agents.messages import GBest, Pose, Target
 
 SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
+DRIFT_KEEP = 3.0  # s a drift side is kept after the way was last blocked
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,8 @@ class PaperController:
         self.velocity: Vec = (0.0, 0.0)  # cm per sampling
         self.pbest: dict[int, Vec] = {}
         self.memory = ObstacleMemory(cfg.obstacle_memory)
+        self.side = 0  # +1 drifting left round an obstacle, -1 right, 0 not drifting
+        self.blocked_at = -math.inf  # s
 
     def step(self, obs: Observation) -> Decision:
         cfg, pose = self.cfg, obs.pose
@@ -146,11 +149,26 @@ class PaperController:
             v = self._draw(p, pb, gb)
         heading = self._direction(v, pose.theta)  # Eq. (5)
         if blocked(heading):
-            heading = free_heading(heading, blocked)
+            heading = self._drift(heading, blocked, obs.stamp)
         step_max = cfg.v_max * cfg.sample_time
         self.velocity = laws.rotate(laws.clamp_norm(v, step_max), laws.error_angle(theta_t, heading))  # Eq. (3)
         left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
         return Decision(left, right, tgt.target, claim, laws.pso_position(p, laws.clamp_norm(v, step_max)))
+
+    def _drift(self, heading: float, blocked: Callable[[float], bool], now: float) -> float:
+        """Sect. 1's "circular drift": go round the obstacle on one side, and keep to that
+        side while it stays in the way, so the swarm's pull does not swing the robot back
+        and forth in front of it."""
+        if now - self.blocked_at > DRIFT_KEEP:
+            self.side = 0
+        self.blocked_at = now
+        found = free_heading(heading, blocked, self.side)
+        if found is None:
+            self.side = 0
+            return laws.wrap(heading + math.pi)
+        if self.side == 0:
+            self.side = 1 if laws.wrap(found - heading) > 0 else -1
+        return found
 
     def _draw(self, p: Vec, pb: Vec, gb: Vec) -> Vec:
         r = self.rng.random(4).tolist()
@@ -161,27 +179,35 @@ class PaperController:
         return math.atan2(v[1], v[0]) if laws.norm(v) > 1e-9 else fallback
 
 
-def free_heading(heading: float, blocked: Callable[[float], bool]) -> float:
-    """The unblocked direction nearest the wanted one, in 22.5 deg steps, or turn about."""
-    for k in range(1, 9):
-        for sign in (1, -1):
+def free_heading(heading: float, blocked: Callable[[float], bool], side: int = 0,
+                 span: float = math.pi) -> float | None:
+    """The unblocked direction nearest the wanted one, in 22.5 deg steps up to `span`
+    either way; only to one `side` (+1 left, -1 right) when given. None if all blocked."""
+    for k in range(1, int(span / (math.pi / 8)) + 1):
+        for sign in ((1, -1) if side == 0 else (side,)):
             h = heading + sign * k * math.pi / 8
             if not blocked(h):
                 return laws.wrap(h)
-    return laws.wrap(heading + math.pi)
+    return None
 
 
 def settle(obs: Observation, centre: Vec, cfg: ControllerConfig) -> tuple[float, float]:
-    """Inside the target area: creep towards the centre to leave the rim free for
-    those still coming, and stop when there or when a robot is close ahead."""
+    """Inside the target area: move on towards the centre, around robots already
+    there, so the rim stays free for those still coming; stop at the centre or when
+    every way inwards is taken."""
     p = (obs.pose.x, obs.pose.y)
     if laws.distance(p, centre) <= SETTLE_RADIUS:
         return 0.0, 0.0
-    heading = laws.bearing(p, centre)
-    for r in obs.others:
-        q = (r.x, r.y)
-        if (laws.distance(p, q) < ROBOT_DIAMETER + 3.0
-                and abs(laws.wrap(laws.bearing(p, q) - heading)) < math.pi / 2):
+    robots = [(r.x, r.y) for r in obs.others]
+
+    def blocked(direction: float) -> bool:
+        return laws.corridor_blocked(p, direction, robots, ROBOT_DIAMETER + 0.5, ROBOT_DIAMETER + 4.0)
+
+    heading: float | None = laws.bearing(p, centre)
+    assert heading is not None
+    if blocked(heading):
+        heading = free_heading(heading, blocked, span=math.pi / 2)
+        if heading is None:
             return 0.0, 0.0
     return laws.steer(obs.pose.theta, heading, cfg.v_max / 2, cfg.steer_gain)
 

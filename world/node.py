@@ -9,7 +9,6 @@ clock, latest command wins, a command older than the timeout means stop.
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -25,8 +24,9 @@ from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
 from agents.const import READY_TIMEOUT
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
+from world.plot import write_run
 from world.scenario import Scenario
-from world.sim import Arena
+from world.sim import make_arena
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ class WorldNode:
     def __init__(self, cfg: WorldConfig) -> None:
         self.cfg = cfg
         sc = cfg.scenario
-        self.arena = Arena(sc, np.random.default_rng(np.random.SeedSequence([sc.seed, 0xA2E4A])))
+        self.arena = make_arena(sc)
         self.drops = Drops()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -198,54 +198,19 @@ class WorldNode:
 
     # --- the record ---------------------------------------------------------------
     def summary(self, wall: float, agent_stats: dict[str, Stats]) -> dict[str, Any]:
-        sc, a = self.cfg.scenario, self.arena
-        reach = [None if t is None else round(t, 3) for t in a.reach_time]
-        all_reached = all(t is not None for t in reach)
         dropped = {name: st.dropped for name, st in sorted(agent_stats.items())}
         dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
-        out: dict[str, Any] = {
-            "scenario": sc.name,
-            "seed": sc.seed,
-            "controller": sc.controller.name,
-            "clock": sc.clock,
-            "robots": sc.robots,
-            "all_reached": all_reached,
-            "time_to_all_reached_s": max(t for t in reach if t is not None) if all_reached else None,
-            "reach_time_s": reach,
-            "collisions": a.collisions.as_dict(),
-            "path_length_cm": [round(float(x), 2) for x in a.path_length],
-            "reflex_steps": [int(x) for x in a.reflex_steps],
-            "sim_time_s": round(a.t, 3),
-            "wall_time_s": round(wall, 3),
-            "speedup": round(a.t / wall, 2) if wall > 0 else None,
-            "steps": a.k,
-            "dropped_messages": dropped,
-            "dropped_total": sum(sum(d.values()) for d in dropped.values()),
+        return self.arena.record(wall, dropped) | {
             "missed_commands": self.missed,
             "late_ticks": self.late_ticks,
             "missed_ticks": self.missed_ticks,
             "latency_ms": _percentiles(self.latency),
             "lost_agents": sorted(set(self.lost)),
         }
-        moving = [m for m in a.targets if m.moves]
-        if moving and a.track_steps:
-            m = moving[0]
-            out["tracking"] = {
-                "started_s": m.started,
-                "mean_distance_cm": [round(float(x), 2) for x in a.track_sum / a.track_steps],
-                "max_distance_cm": [round(float(x), 2) for x in a.track_max],
-                "inside_fraction": [round(float(x), 3) for x in a.track_inside / a.track_steps],
-            }
-        return out
 
     def _write(self, summary: dict[str, Any]) -> None:
-        from world.plot import trajectories
-
-        out = self.cfg.out
-        assert out is not None
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        trajectories(self.cfg.scenario, self.arena, out / "trajectories.png")
+        assert self.cfg.out is not None
+        write_run(self.cfg.out, self.arena, summary)
 
 
 def _percentiles(xs: list[float]) -> dict[str, float] | None:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -68,6 +70,14 @@ def trajectories(sc: Scenario, arena: Arena, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def write_run(out: Path, arena: Arena, summary: dict[str, Any]) -> None:
+    """summary.json, trajectories.png and snapshots.png of one run."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    trajectories(arena.sc, arena, out / "trajectories.png")
+    snapshots(arena.sc, arena, out / "snapshots.png")
 
 
 def snapshots(sc: Scenario, arena: Arena, path: Path, count: int = 4) -> None:

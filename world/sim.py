@@ -10,15 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from agents import laws
-from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
 from agents.messages import Pose, Target
 from world.scenario import Rect, Scenario, TargetSpec
 
-RAY_OFFSETS = (-SENSOR_HALF_BEAM, 0.0, SENSOR_HALF_BEAM)
+RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 SENSOR_WEIGHTS = (0b100, 0b010, 0b001)  # left, front, right, as in SENSOR_ANGLES
 
 
@@ -117,7 +118,6 @@ class Arena:
         self.reflex_steps = np.zeros(self.n, dtype=int)
         self.sensors = np.zeros(self.n, dtype=int)
         self.trail: list[np.ndarray] = [self.state[:, :2].copy()]
-        self.dead: set[int] = set()
         # Contacts already counted, so one long touch is one collision.
         self._touch_rr: set[tuple[int, int]] = set()
         self._touch_wall: set[int] = set()
@@ -134,7 +134,7 @@ class Arena:
     # --- what the pose source and the radios report --------------------------------
     def poses(self) -> tuple[Pose, ...]:
         return tuple(Pose(i, float(x), float(y), float(th), self.t)
-                     for i, (x, y, th) in enumerate(self.state) if i not in self.dead)
+                     for i, (x, y, th) in enumerate(self.state))
 
     def target_messages(self) -> tuple[Target, ...]:
         return tuple(Target(i, m.x, m.y, m.spec.radius) for i, m in enumerate(self.targets))
@@ -145,8 +145,8 @@ class Arena:
         or another robot."""
         n = self.n
         x, y, th = self.state[:, 0], self.state[:, 1], self.state[:, 2]
-        ang = np.array([[a + o for o in RAY_OFFSETS] for a in SENSOR_ANGLES])  # 3 sensors x 3 rays
-        a = th[:, None, None] + ang[None]  # n x 3 x 3
+        ang = np.array([[a + o for o in RAY_OFFSETS] for a in SENSOR_ANGLES])  # 3 sensors x 5 rays
+        a = th[:, None, None] + ang[None]  # n x 3 x 5
         dx, dy = np.cos(a), np.sin(a)
         ox, oy = x[:, None, None] + ROBOT_RADIUS * dx, y[:, None, None] + ROBOT_RADIUS * dy
         ex, ey = ox + SENSOR_RANGE * dx, oy + SENSOR_RANGE * dy
@@ -162,8 +162,6 @@ class Arena:
             cx, cy = px - along * dx[..., None], py - along * dy[..., None]
             near = (cx * cx + cy * cy) < ROBOT_RADIUS**2
             near[np.arange(n), :, :, np.arange(n)] = False
-            for i in self.dead:  # a dead robot's body is still there; only its own sensors stop
-                near[i] = False
             hit |= near.any(axis=3)
         fired = hit.any(axis=2)  # n x 3
         self.sensors = (fired * np.array(SENSOR_WEIGHTS)).sum(axis=1).astype(int)
@@ -249,9 +247,57 @@ class Arena:
         x, y = self.state[i, 0], self.state[i, 1]
         return any(math.hypot(x - m.x, y - m.y) <= m.spec.radius for m in self.targets)
 
-    @property
-    def all_reached(self) -> bool:
-        return all(self.reach_time[i] is not None for i in range(self.n) if i not in self.dead)
+    def lower_bound(self) -> float:
+        """s: the straight-line bound, max over robots of distance from the start to the
+        nearest target's edge at full speed."""
+        start = self.trail[0]
+        gaps = [min(max(0.0, math.hypot(x - m.spec.x, y - m.spec.y) - m.spec.radius) for m in self.targets)
+                for x, y in start]
+        return max(gaps) / V_MAX
+
+    def record(self, wall: float, dropped: dict[str, dict[str, int]]) -> dict[str, Any]:
+        """The run's summary: what summary.json holds, whoever ran the arena."""
+        sc = self.sc
+        reach = [None if t is None else round(t, 3) for t in self.reach_time]
+        all_reached = all(t is not None for t in reach)
+        start = self.trail[0]
+        out: dict[str, Any] = {
+            "scenario": sc.name,
+            "seed": sc.seed,
+            "controller": sc.controller.name,
+            "clock": sc.clock,
+            "robots": sc.robots,
+            "all_reached": all_reached,
+            "time_to_all_reached_s": max(t for t in reach if t is not None) if all_reached else None,
+            "reach_time_s": reach,
+            "lower_bound_s": round(self.lower_bound(), 3),
+            "collisions": self.collisions.as_dict(),
+            "path_length_cm": [round(float(x), 2) for x in self.path_length],
+            "straight_line_cm": [round(min(max(0.0, math.hypot(x - m.spec.x, y - m.spec.y) - m.spec.radius)
+                                           for m in self.targets), 2) for x, y in start],
+            "reflex_steps": [int(x) for x in self.reflex_steps],
+            "sim_time_s": round(self.t, 3),
+            "wall_time_s": round(wall, 3),
+            "speedup": round(self.t / wall, 2) if wall > 0 else None,
+            "steps": self.k,
+            "dropped_messages": dropped,
+            "dropped_total": sum(sum(d.values()) for d in dropped.values()),
+        }
+        moving = [m for m in self.targets if m.moves]
+        if moving and self.track_steps:
+            out["tracking"] = {
+                "started_s": moving[0].started,
+                "mean_distance_cm": [round(float(x), 2) for x in self.track_sum / self.track_steps],
+                "max_distance_cm": [round(float(x), 2) for x in self.track_max],
+                "inside_fraction": [round(float(x), 3) for x in self.track_inside / self.track_steps],
+            }
+        return out
+
+
+def make_arena(sc: Scenario) -> Arena:
+    """The arena of a scenario, its starts drawn from a generator of its own seed,
+    so every mode (processes over Zenoh, in-process) starts alike."""
+    return Arena(sc, np.random.default_rng(np.random.SeedSequence([sc.seed, 0xA2E4A])))
 
 
 def _segment_hits_rect(ox: np.ndarray, oy: np.ndarray, dx: np.ndarray, dy: np.ndarray, length: float,
