@@ -4,8 +4,7 @@ children in their own process groups, every one reaped."""
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -13,20 +12,6 @@ import pytest
 from agents.bus import session_for
 from agents.config import ZenohConfig
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
-
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ROOT / "scenarios"
-
-
-def wait_for(cond: Callable[[], object], timeout: float, what: str, step: float = 0.02) -> object:
-    """Poll until cond() is truthy; fail naming what we waited for."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        got = cond()
-        if got:
-            return got
-        time.sleep(step)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
 @pytest.fixture
@@ -54,18 +39,6 @@ def client(router: str):
     """The test's own Zenoh session, a client of the test's router."""
     with session_for(ZenohConfig(mode="client", connect=(router,))) as s:
         yield s
-
-
-def client_args(endpoint: str) -> list[str]:
-    return ["--mode", "client", "--connect", endpoint]
-
-
-def dump_logs(fleet: Fleet) -> str:
-    out = []
-    if fleet.log_dir:
-        for p in sorted(fleet.log_dir.glob("*.log")):
-            out.append(f"--- {p.name}\n{p.read_text(errors='replace')[-2000:]}")
-    return "\n".join(out)
 
 
 def _children() -> list[int]:

@@ -10,7 +10,7 @@ import time
 
 import msgpack
 import zenoh
-from conftest import SCENARIOS, client_args, dump_logs, wait_for
+from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
 
 from agents import keys
 from agents.messages import Frame, Stats

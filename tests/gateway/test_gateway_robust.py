@@ -7,11 +7,11 @@ from pathlib import Path
 
 import zenoh
 from conftest import Publisher, Seen, address, robots_toml, start_gateway
+from swarmkit import dump_logs, wait_for
 from xbee_sim import SimXBee
 
 from gateway import payload as pl
 from swarm.launch import Fleet
-from tests.conftest import dump_logs, wait_for
 
 T = 15.0  # s wall
 
