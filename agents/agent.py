@@ -10,9 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from agents import const, laws
+from agents.claims import ClaimRules, PoseHistory, check_claim, consensus
 from agents.config import AgentConfig
 from agents.controllers import Controller, Observation, make_controller
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
+
+PENDING_MAX = 64  # claims held for a frame not yet seen
 
 
 @dataclass
@@ -31,10 +34,34 @@ class AgentCore:
         self.steps = 0
         self.stale_frames = 0
         self.centres: dict[int, laws.Vec] = {}
+        self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
+        self.history = PoseHistory(cfg.limits.robots, self.rules)
+        self.pending: list[GBest] = []  # claims stamped after the newest frame we have
+        self.claims_rejected = 0
+        self.last_rejection = ""
 
     def on_gbest(self, msg: GBest) -> None:
-        if self._better(msg, self.gbest.get(msg.target)):
-            self.gbest[msg.target] = msg
+        """A claim from the bus: taken only if it beats what we know and the frames
+        bear it out (agents.claims); one from a frame we have not seen yet waits for it."""
+        if not self._better(msg, self.gbest.get(msg.target)):
+            return
+        if msg.stamp > self.history.newest:
+            # Bounded, so a flood of claims from the future cannot grow it.
+            self.pending = [*self.pending[-(PENDING_MAX - 1):], msg]
+            return
+        reason = check_claim(msg, self.history, self.rules)
+        if reason is not None:
+            self.claims_rejected += 1
+            self.last_rejection = reason
+            return
+        self.gbest[msg.target] = msg
+
+    def adopt(self, claims: list[GBest]) -> None:
+        """gBest fetched on joining: too old to check against frames we never saw,
+        so the claim most answerers agree on is taken."""
+        for msg in consensus(claims).values():
+            if self._better(msg, self.gbest.get(msg.target)):
+                self.gbest[msg.target] = msg
 
     def _better(self, a: GBest, b: GBest | None) -> bool:
         """A claim's position judged against where its target is now (it may have
@@ -53,6 +80,12 @@ class AgentCore:
     def on_frame(self, frame: Frame) -> Outbox:
         """A command for every frame: the world in lockstep waits for it."""
         self.centres = {t.target: (t.x, t.y) for t in frame.targets}
+        self.history.add(frame)
+        if self.pending:
+            due = [c for c in self.pending if c.stamp <= frame.stamp]
+            self.pending = [c for c in self.pending if c.stamp > frame.stamp]
+            for c in due:
+                self.on_gbest(c)
         me = frame.pose(self.robot)
         if me is None or frame.stamp - me.stamp > const.POSE_STALE_AFTER:
             # Not seen (or seen too long ago): we do not know where we are, so stand still.

@@ -19,6 +19,7 @@ from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
 from agents.messages import Frame, GBest, SensorReport, Stats
+from agents.sharing import Edge
 
 log = logging.getLogger(__name__)
 
@@ -27,6 +28,7 @@ class AgentNode:
     def __init__(self, cfg: AgentConfig) -> None:
         self.cfg = cfg
         self.core = AgentCore(cfg)
+        self.edge = Edge(cfg.sharing, cfg.robot, cfg.limits.robots, cfg.seed)  # topology and faults
         self.drops = Drops()
         self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
         # Replaced whole, never mutated, so zenoh's query threads read it without a lock.
@@ -40,7 +42,8 @@ class AgentNode:
         return Stats(self.name, dict(self.drops.counts),
                      {"steps": self.core.steps, "stale_frames": self.core.stale_frames,
                       "generation": self.generation, "gbest_at_join": self.gbest_at_join,
-                      "peers_alive": len(self.peers), "peers_lost": self.peers_lost})
+                      "peers_alive": len(self.peers), "peers_lost": self.peers_lost,
+                      "claims_rejected": self.core.claims_rejected, **self.edge.counts.figures()})
 
     def run(self, stop: Stop) -> None:
         cfg, core = self.cfg, self.core
@@ -54,8 +57,10 @@ class AgentNode:
                 s.declare_queryable(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
                                     lambda q: q.reply(q.key_expr, self.stats().encode())),
             ]
-            for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT):
-                self._on_gbest(key, payload)
+            joined = [self._decode_gbest(key, payload)
+                      for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT)]
+            core.adopt([g for g in joined if g is not None])
+            self._publish_known()
             self.gbest_at_join = len(core.gbest)
             if core.gbest:
                 log.info("robot %d joined with gBest %s", cfg.robot, list(core.gbest.values()))
@@ -74,6 +79,8 @@ class AgentNode:
                     if kind == Frame.KIND:
                         frame = self.drops.decode(key, payload, Frame.decode, cfg.limits)
                         if frame is not None:
+                            for claim in self.edge.deliver(frame):
+                                self._take_gbest(claim)
                             out = core.on_frame(frame)
                             if out.claim is not None:
                                 # Sent before the command: the world's next frame then follows
@@ -97,14 +104,23 @@ class AgentNode:
             for q in queryables:
                 q.undeclare()
 
-    def _on_gbest(self, key: str, payload: bytes) -> None:
+    def _decode_gbest(self, key: str, payload: bytes) -> GBest | None:
         msg = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
-        if msg is None:
-            return
-        if keys.gbest_key(msg.target) != key:
+        if msg is not None and keys.gbest_key(msg.target) != key:
             self.drops.add(key, f"claim for target {msg.target} on the wrong key")
-            return
+            return None
+        return msg
+
+    def _on_gbest(self, key: str, payload: bytes) -> None:
+        msg = self._decode_gbest(key, payload)
+        if msg is not None:
+            self.edge.hear(msg)
+
+    def _take_gbest(self, msg: GBest) -> None:
+        rejected = self.core.claims_rejected
         self.core.on_gbest(msg)
+        if self.core.claims_rejected > rejected and rejected in (0, 1000):
+            log.warning("refused a gBest claim from robot %d: %s", msg.robot, self.core.last_rejection)
         self._publish_known()
 
     def _on_peer(self, key: str, alive: bool) -> None:
