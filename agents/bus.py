@@ -23,18 +23,31 @@ from typing import Any, Protocol, TypeVar
 import zenoh
 
 from agents.config import ZenohConfig
+from agents.const import AUTH_CONNECT_TIMEOUT_MS
 from agents.messages import BadMessage, Limits
 
 log = logging.getLogger(__name__)
 
 
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
-    conf = zenoh.Config()
+    conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(cfg.mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "false" if cfg.mode == "client" else "true")
-    conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
-    conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    # A config file's endpoints stand unless the command line names others.
+    if cfg.connect or not cfg.config_file:
+        conf.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    if cfg.listen or not cfg.config_file:
+        conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
+    if cfg.user:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(cfg.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(cfg.password))
+        # A peer refused by the router otherwise opens without error and sits with no
+        # links (PLATFORM.md); with credentials we want a loud failure instead.
+        conf.insert_json5("connect/exit_on_failure", "true")
+        conf.insert_json5("connect/timeout_ms", json.dumps(AUTH_CONNECT_TIMEOUT_MS))
+    if cfg.root_ca:
+        conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(cfg.root_ca))
     return conf
 
 

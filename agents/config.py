@@ -15,6 +15,7 @@ from agents import const
 from agents.messages import Limits
 
 CONTROLLERS = ("paper", "improved")
+TOPOLOGIES = ("global", "radius", "ring", "none")
 
 
 class ConfigError(ValueError):
@@ -160,12 +161,36 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class SharingConfig:
+    """How gBest claims travel between agents: who hears whom, and what the link does
+    to a claim (agents/sharing.py applies it at each agent's receiving edge)."""
+
+    topology: str = "global"  # global: every agent; radius: within `radius`; ring: ids +-1; none: pBest only
+    radius: float = 50.0  # cm, receiver to claimer, for topology "radius"
+    loss: float = 0.0  # probability that one claim is lost on one link
+    delay: float = 0.0  # s simulated, added to every claim
+    jitter: float = 0.0  # s simulated, uniform extra delay in [0, jitter]
+
+    @classmethod
+    def from_table(cls, t: Table) -> SharingConfig:
+        t.reject_unknown({f.name for f in fields(cls)})
+        d = cls()
+        return cls(topology=t.text("topology", d.topology, TOPOLOGIES), radius=t.num("radius", d.radius, 0.0),
+                   loss=t.num("loss", d.loss, 0.0, 1.0), delay=t.num("delay", d.delay, 0.0),
+                   jitter=t.num("jitter", d.jitter, 0.0))
+
+
+@dataclass(frozen=True)
 class ZenohConfig:
     """How a process joins the bus. Scouting is always off: every link is explicit."""
 
     mode: str = "peer"
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
+    user: str = ""  # usrpwd authentication (deploy/README.md); empty: none
+    password: str = field(default="", repr=False)
+    root_ca: str = ""  # PEM file of the CA that signed the router's certificate, for tls/ endpoints
+    config_file: str = ""  # a zenoh JSON5 file (the router's auth, access control, TLS); flags override it
 
 
 @dataclass(frozen=True)
@@ -178,6 +203,7 @@ class AgentConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     lockstep: bool = True
+    sharing: SharingConfig = field(default_factory=SharingConfig)
 
 
 T = TypeVar("T")
@@ -208,4 +234,5 @@ def load_agent_config(path: str | Path, robot: int, zenoh: ZenohConfig, seed: in
         controller=ControllerConfig.from_table(t.table("controller")),
         zenoh=zenoh,
         lockstep=lockstep,
+        sharing=SharingConfig.from_table(t.table("sharing")),
     )

@@ -78,3 +78,11 @@ READY_TIMEOUT: Final = 20.0  # s wall, children must announce themselves by then
 
 # --- Zenoh -------------------------------------------------------------------
 DEFAULT_ROUTER_PORT: Final = 7447
+AUTH_CONNECT_TIMEOUT_MS: Final = 5000  # ms, a process with credentials gives up on its router after this
+
+# --- Deployment (swarm up) ---------------------------------------------------
+RESTART_BACKOFF_FIRST: Final = 0.2  # s wall, delay before restarting a process that died
+RESTART_BACKOFF_MAX: Final = 10.0  # s wall, the delay doubles per quick death up to this
+RESTART_STEADY_AFTER: Final = 10.0  # s wall, a process that lived this long restarts quickly again
+ROUTER_OUTAGE_WAIT: Final = 30.0  # s wall, how long the world holds the run for a lost router
+REJOIN_WAIT: Final = 5.0  # s wall, after the router returns, for the agents it had to come back

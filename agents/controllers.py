@@ -22,7 +22,9 @@ from agents.messages import GBest, Pose, Target
 
 SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
-DRIFT_KEEP = 3.0  # s a drift side is kept after the way was last blocked
+ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
+DRIFT_PROGRESS = 1.0  # cm nearer the target than at the obstacle ends a drift
+DRIFT_GIVE_UP = 20.0  # s of drifting before trying afresh
 
 
 @dataclass(frozen=True)
@@ -76,8 +78,10 @@ class ObstacleMemory:
     def blocked(self, p: Vec, direction: float, lookahead: float) -> bool:
         """Sect. 3.4's "near an obstacle area": a remembered point lies in the corridor
         the robot's body would sweep over the next `lookahead` cm."""
+        # As wide as the sensors reach, so a robot that follows an obstacle keeps it
+        # out of its sensors' range rather than grazing it and setting off the reflex.
         return laws.corridor_blocked(p, direction, ((x, y) for x, y, _ in self.points),
-                                     ROBOT_RADIUS + 1.5, lookahead)
+                                     ROBOT_RADIUS + SENSOR_RANGE, lookahead)
 
 
 def target_of(targets: tuple[Target, ...], p: Vec) -> tuple[Target, float] | None:
@@ -102,11 +106,10 @@ class PaperController:
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng
-        self.velocity: Vec = (0.0, 0.0)  # cm per sampling
+        self.velocity: Vec = (0.0, 0.0)  # cm/s
         self.pbest: dict[int, Vec] = {}
         self.memory = ObstacleMemory(cfg.obstacle_memory)
-        self.side = 0  # +1 drifting left round an obstacle, -1 right, 0 not drifting
-        self.blocked_at = -math.inf  # s
+        self.drift = Drift()
 
     def step(self, obs: Observation) -> Decision:
         cfg, pose = self.cfg, obs.pose
@@ -139,8 +142,10 @@ class PaperController:
 
         def blocked(direction: float) -> bool:
             # Walls and obstacles from memory; robots from their known positions.
+            # Robots are seen further ahead than the sensors reach, so the robot steps
+            # aside before its reflex fires (a queue of reflexes is a deadlock).
             return self.memory.blocked(p, direction, cfg.lookahead) or laws.corridor_blocked(
-                p, direction, robots, ROBOT_DIAMETER + 1.0, cfg.lookahead)
+                p, direction, robots, ROBOT_DIAMETER + 1.0, ROBOT_LOOKAHEAD)
 
         v = self._draw(p, pb, gb)
         for _ in range(cfg.resample):
@@ -148,27 +153,15 @@ class PaperController:
                 break
             v = self._draw(p, pb, gb)
         heading = self._direction(v, pose.theta)  # Eq. (5)
-        if blocked(heading):
-            heading = self._drift(heading, blocked, obs.stamp)
-        step_max = cfg.v_max * cfg.sample_time
-        self.velocity = laws.rotate(laws.clamp_norm(v, step_max), laws.error_angle(theta_t, heading))  # Eq. (3)
+        if self.drift.active or self.memory.blocked(p, heading, cfg.lookahead):
+            # A sensed obstacle is in the way: drift round it towards the target.
+            heading = self.drift.heading(theta_t, d, blocked, obs.stamp)
+        elif blocked(heading):  # only robots in the way: step aside
+            heading = free_heading(heading, blocked) or laws.wrap(heading + math.pi)
+        v = laws.clamp_norm(v, cfg.v_max)
+        self.velocity = laws.rotate(v, laws.error_angle(theta_t, heading))  # Eq. (3)
         left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-        return Decision(left, right, tgt.target, claim, laws.pso_position(p, laws.clamp_norm(v, step_max)))
-
-    def _drift(self, heading: float, blocked: Callable[[float], bool], now: float) -> float:
-        """Sect. 1's "circular drift": go round the obstacle on one side, and keep to that
-        side while it stays in the way, so the swarm's pull does not swing the robot back
-        and forth in front of it."""
-        if now - self.blocked_at > DRIFT_KEEP:
-            self.side = 0
-        self.blocked_at = now
-        found = free_heading(heading, blocked, self.side)
-        if found is None:
-            self.side = 0
-            return laws.wrap(heading + math.pi)
-        if self.side == 0:
-            self.side = 1 if laws.wrap(found - heading) > 0 else -1
-        return found
+        return Decision(left, right, tgt.target, claim, laws.pso_position(p, v, cfg.sample_time))
 
     def _draw(self, p: Vec, pb: Vec, gb: Vec) -> Vec:
         r = self.rng.random(4).tolist()
@@ -177,6 +170,35 @@ class PaperController:
     @staticmethod
     def _direction(v: Vec, fallback: float) -> float:
         return math.atan2(v[1], v[0]) if laws.norm(v) > 1e-9 else fallback
+
+
+@dataclass
+class Drift:
+    """Sect. 1's "circular drift" round an obstacle, read as a bug algorithm: keep to
+    one side of the obstacle, heading as near the target as the way allows, until the
+    robot is nearer the target than where the obstacle stopped it. Without the side
+    and the exit rule, the pull back to pBest swings a robot to and fro in front of
+    the obstacle for ever (a local minimum of the distance)."""
+
+    active: bool = False
+    side: int = 0  # +1 round to the left, -1 to the right
+    hit_distance: float = math.inf  # cm to the target where the obstacle was met
+    since: float = 0.0  # s
+
+    def heading(self, toward: float, distance: float, blocked: Callable[[float], bool], now: float) -> float:
+        if self.active and (distance < self.hit_distance - DRIFT_PROGRESS or now - self.since > DRIFT_GIVE_UP):
+            self.active = False
+        if not self.active:
+            self.active, self.side, self.hit_distance, self.since = True, 0, distance, now
+        if not blocked(toward):
+            return toward
+        found = free_heading(toward, blocked, self.side)
+        if found is None:
+            self.side = 0
+            return laws.wrap(toward + math.pi)
+        if self.side == 0:
+            self.side = 1 if laws.wrap(found - toward) > 0 else -1
+        return found
 
 
 def free_heading(heading: float, blocked: Callable[[float], bool], side: int = 0,

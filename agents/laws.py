@@ -64,9 +64,9 @@ def pso_velocity(v: Vec, p: Vec, pbest: Vec, gbest: Vec, r: Sequence[float],
             w * v[1] + c1 * r[1] * (pbest[1] - p[1]) + c2 * r[3] * (gbest[1] - p[1]))
 
 
-def pso_position(p: Vec, v: Vec) -> Vec:
-    """Eq. (7): P(t+H) = P(t) + V(t+H)."""
-    return (p[0] + v[0], p[1] + v[1])
+def pso_position(p: Vec, v: Vec, h: float) -> Vec:
+    """Eq. (7): P(t+H) = P(t) + V(t+H), with V a velocity (cm/s) held for H seconds."""
+    return (p[0] + h * v[0], p[1] + h * v[1])
 
 
 def nearest(p: Vec, points: Iterable[tuple[int, Vec]]) -> tuple[int, float] | None:

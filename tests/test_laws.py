@@ -12,7 +12,7 @@ def test_pso_velocity_is_eq6():
                           w=0.5, c1=1.5, c2=1.5)
     # w V + c1 r1 (pBest - P) + c2 r2 (gBest - P), per axis
     assert v == pytest.approx((0.5 + 1.5 * 0.5 * 4.0, 1.0 + 1.5 * 0.25 * 8.0))
-    assert laws.pso_position((1.0, 1.0), v) == pytest.approx((1.0 + v[0], 1.0 + v[1]))
+    assert laws.pso_position((1.0, 1.0), v, 0.04) == pytest.approx((1.0 + 0.04 * v[0], 1.0 + 0.04 * v[1]))
 
 
 def test_pso_at_rest_on_its_best_stays():

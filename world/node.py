@@ -10,6 +10,8 @@ clock, latest command wins, a command older than the timeout means stop.
 from __future__ import annotations
 
 import logging
+import os
+import pickle
 import sys
 import time
 from dataclasses import dataclass
@@ -22,7 +24,7 @@ import zenoh
 from agents import keys
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
-from agents.const import READY_TIMEOUT
+from agents.const import READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
 from world.plot import write_run
 from world.scenario import Scenario
@@ -39,6 +41,12 @@ class WorldConfig:
     wait_agents: int | None = None  # agents that must be alive before the first step; default all
     ready_timeout: float = READY_TIMEOUT  # s wall
     progress: bool = True
+    # Saved every CHECKPOINT_STEPS and resumed from on start, so a restarted world
+    # (swarm up restarts a crashed one) carries on with the same run.
+    checkpoint: Path | None = None
+
+
+CHECKPOINT_STEPS = 25  # steps between checkpoints: at most 1 s simulated is redone after a crash
 
 
 class WorldNode:
@@ -56,6 +64,12 @@ class WorldNode:
         self.sent_at: dict[int, float] = {}  # real time: frame seq -> wall time it was published
         self.latency: list[float] = []  # s, frame published -> that robot's command received
         self.missed_ticks = 0  # real time: (tick, robot) pairs whose command came too late
+        # Agents whose tokens vanished while we had no router: an outage, not deaths
+        # (every token looks deleted when the router dies, PLATFORM.md).
+        self.unheard: set[int] = set()
+        self.outages: list[dict[str, float]] = []
+        self.resumed_at: list[float] = []
+        self.session: zenoh.Session | None = None
 
     # --- inbox --------------------------------------------------------------------
     def _drain(self, inbox: Inbox, timeout: float) -> bool:
@@ -73,6 +87,10 @@ class WorldNode:
             if payload == b"1":
                 self.alive.add(robot)
                 self.ever_alive.add(robot)
+                self.unheard.discard(robot)
+            elif robot in self.alive and not self._linked():
+                self.alive.discard(robot)
+                self.unheard.add(robot)
             elif robot in self.alive:
                 self.alive.discard(robot)
                 self.lost.append(robot)
@@ -92,9 +110,11 @@ class WorldNode:
 
     # --- the loop -----------------------------------------------------------------
     def run(self, stop: Stop) -> dict[str, Any]:
+        self._resume()
         cfg, sc, arena = self.cfg, self.cfg.scenario, self.arena
         wall0 = time.monotonic()
         with session_for(cfg.zenoh) as s:
+            self.session = s
             inbox = Inbox()
             inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
             inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
@@ -115,6 +135,9 @@ class WorldNode:
             last_progress = 0.0
             tick = wall0
             while not stop and arena.t < sc.time_limit - 1e-9 and not self._done():
+                if not self._linked():
+                    self._wait_for_router(inbox, stop)
+                    tick = time.monotonic()
                 k = arena.k
                 for i in range(sc.robots):
                     sensor_pubs[i].put(SensorReport(i, int(arena.sensors[i]), bool(arena.sensors[i]),
@@ -133,6 +156,8 @@ class WorldNode:
                     self.missed_ticks += sum(not self._answered(i, k) for i in self.alive)
                     commands = self._fresh(time.monotonic() - sc.command_timeout)
                 arena.step(commands)
+                if cfg.checkpoint is not None and arena.k % CHECKPOINT_STEPS == 0:
+                    self._save()
                 if cfg.progress and time.monotonic() - last_progress > 1.0:
                     last_progress = time.monotonic()
                     self._progress()
@@ -145,7 +170,59 @@ class WorldNode:
         summary = self.summary(wall, agent_stats)
         if cfg.out is not None:
             self._write(summary)
+        if cfg.checkpoint is not None and not stop:
+            cfg.checkpoint.unlink(missing_ok=True)  # the run is over: the next world starts afresh
         return summary
+
+    # --- surviving faults ---------------------------------------------------------
+    def _linked(self) -> bool:
+        """Whether we still reach a router (or, as a peer, anybody)."""
+        if self.session is None:
+            return True
+        info = self.session.info
+        return bool(list(info.routers_zid())) or (self.cfg.zenoh.mode == "peer" and bool(list(info.peers_zid())))
+
+    def _wait_for_router(self, inbox: Inbox, stop: Stop) -> None:
+        """Hold the run while the router is away, then give the agents it hid a moment
+        to come back; those that do not are lost."""
+        t0 = time.monotonic()
+        log.warning("router lost at t=%.2f s; holding the run", self.arena.t)
+        deadline = t0 + ROUTER_OUTAGE_WAIT
+        while not self._linked() and time.monotonic() < deadline and not stop:
+            self._drain(inbox, 0.02)
+        back = time.monotonic()
+        deadline = back + REJOIN_WAIT
+        while self.unheard and time.monotonic() < deadline and not stop:
+            self._drain(inbox, 0.02)
+        for robot in sorted(self.unheard):
+            self.lost.append(robot)
+            log.warning("agent %d did not come back after the router did; its robot stops", robot)
+        self.unheard.clear()
+        self.outages.append({"at_s": round(self.arena.t, 3), "router_down_s": round(back - t0, 3),
+                             "rejoined_s": round(time.monotonic() - t0, 3)})
+        log.info("router back after %.2f s, agents after %.2f s", back - t0, time.monotonic() - t0)
+
+    def _save(self) -> None:
+        assert self.cfg.checkpoint is not None
+        tmp = self.cfg.checkpoint.with_suffix(".tmp")
+        state = {"scenario": (self.cfg.scenario.name, self.cfg.scenario.seed), "arena": self.arena,
+                 "missed": self.missed, "lost": self.lost, "outages": self.outages, "resumed_at": self.resumed_at}
+        tmp.write_bytes(pickle.dumps(state))
+        os.replace(tmp, self.cfg.checkpoint)  # atomic: a crash mid-write leaves the previous one
+
+    def _resume(self) -> None:
+        ck = self.cfg.checkpoint
+        if ck is None or not ck.exists():
+            return
+        # Our own file, written by this same program: pickle is safe here.
+        state = pickle.loads(ck.read_bytes())
+        if state.get("scenario") != (self.cfg.scenario.name, self.cfg.scenario.seed):
+            log.warning("checkpoint %s is for another scenario; starting afresh", ck)
+            return
+        self.arena = state["arena"]
+        self.missed, self.lost, self.outages = state["missed"], state["lost"], state["outages"]
+        self.resumed_at = [*state["resumed_at"], round(self.arena.t, 3)]
+        log.warning("resumed from %s at t=%.2f s (step %d)", ck, self.arena.t, self.arena.k)
 
     def _collect_lockstep(self, inbox: Inbox, k: int, stop: Stop) -> dict[int, tuple[float, float]]:
         deadline = time.monotonic() + self.cfg.scenario.lockstep_timeout
@@ -206,11 +283,24 @@ class WorldNode:
             "missed_ticks": self.missed_ticks,
             "latency_ms": _percentiles(self.latency),
             "lost_agents": sorted(set(self.lost)),
+            "router_outages": self.outages,
+            "resumed_at_s": self.resumed_at,
+            "gbest": _edge_totals(agent_stats),
         }
 
     def _write(self, summary: dict[str, Any]) -> None:
         assert self.cfg.out is not None
         write_run(self.cfg.out, self.arena, summary)
+
+
+def _edge_totals(agent_stats: dict[str, Stats]) -> dict[str, float]:
+    """The agents' gBest edge counters summed, keyed as in the in-process mode's summary."""
+    out: dict[str, float] = {}
+    for st in agent_stats.values():
+        for k, v in st.figures.items():
+            if k.startswith("gbest_") and k != "gbest_at_join":
+                out[k] = out.get(k, 0) + v
+    return out
 
 
 def _percentiles(xs: list[float]) -> dict[str, float] | None:

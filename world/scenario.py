@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents import const
-from agents.config import ConfigError, ControllerConfig, Table, arena_limits, read_toml
+from agents.config import ConfigError, ControllerConfig, SharingConfig, Table, arena_limits, read_toml
 from agents.messages import Limits
 
 CLOCKS = ("lockstep", "realtime")
@@ -48,6 +48,7 @@ class Scenario:
     step: float = const.SAMPLE_TIME  # s
     lockstep_timeout: float = const.LOCKSTEP_TIMEOUT  # s wall
     command_timeout: float = const.COMMAND_TIMEOUT  # s
+    sharing: SharingConfig = field(default_factory=SharingConfig)  # the agents' gBest edge, reported only
 
     @property
     def robots(self) -> int:
@@ -66,7 +67,7 @@ def _rect(t: Table, key: str, limits: Limits) -> Rect:
 def load_scenario(path: str | Path, seed: int | None = None, clock: str | None = None) -> Scenario:
     t = read_toml(path)
     t.reject_unknown({"name", "seed", "time_limit", "arena", "robots", "targets", "obstacles",
-                      "controller", "clock"})
+                      "controller", "clock", "sharing"})
     limits = arena_limits(t)
     t.table("arena").reject_unknown({"width", "height"})
     robots = t.table("robots")
@@ -104,6 +105,7 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         step=clk.num("step", const.SAMPLE_TIME, 0.001, 1.0),
         lockstep_timeout=clk.num("lockstep_timeout", const.LOCKSTEP_TIMEOUT, 0.01),
         command_timeout=clk.num("command_timeout", const.COMMAND_TIMEOUT, 0.01),
+        sharing=SharingConfig.from_table(t.table("sharing")),
     )
 
 
