@@ -41,6 +41,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--seed", type=int)
     r.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    r.add_argument("--record", type=Path, metavar="FILE.mcap", help="record all bus traffic")
+    r.add_argument("--per-process", type=int, default=1, metavar="N", help="agents hosted by one process")
+    r.add_argument("--in-process", action="store_true", help="the fast mode: one process, in-memory bus")
     _clock_args(r)
 
     d = sub.add_parser("demo", help="the built-in one-target scenario with six robots")
@@ -48,7 +51,9 @@ def parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int)
 
     a = sub.add_parser("agent", help="one robot's agent")
-    a.add_argument("--id", type=int, required=True, help="robot id")
+    ag = a.add_mutually_exclusive_group(required=True)
+    ag.add_argument("--id", type=int, help="robot id")
+    ag.add_argument("--ids", help="several robots in this process, e.g. 0-99 or 0-4,10")
     a.add_argument("--scenario", type=Path, default=DEMO_SCENARIO,
                    help="scenario or site TOML giving arena, robot count and controller")
     a.add_argument("--seed", type=int)
@@ -61,6 +66,22 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--wait-agents", type=int, help="agents alive before the first step (default: all)")
     _clock_args(w)
     _zenoh_args(w)
+
+    ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
+    ex.add_argument("sweep", type=Path, metavar="SWEEP.toml")
+    ex.add_argument("--out", type=Path, required=True)
+    ex.add_argument("--jobs", type=int, help="trials at once (default: the machine's cores)")
+    ex.add_argument("--mode", choices=("zenoh", "in-process"), help="override the sweep's mode")
+
+    rp = sub.add_parser("replay", help="publish a recording again on its keys")
+    rp.add_argument("recording", type=Path, metavar="FILE.mcap")
+    rp.add_argument("--speed", type=float, default=1.0, help="x real time; 0 = as fast as possible")
+    _zenoh_args(rp)
+
+    pl = sub.add_parser("plot", help="trajectories and snapshots from a recording")
+    pl.add_argument("recording", type=Path, metavar="FILE.mcap")
+    pl.add_argument("--out", type=Path, help="folder for the PNGs (default: beside the recording)")
+    pl.add_argument("--scenario", type=Path, help="scenario or site TOML giving the arena's size")
 
     ro = sub.add_parser("router", help="a Zenoh router")
     _zenoh_args(ro, mode="router")
@@ -108,11 +129,20 @@ def dispatch(a: argparse.Namespace) -> int:
 
         scenario = a.scenario if a.command == "run" else DEMO_SCENARIO
         return run.main(run.RunConfig(scenario, a.out, a.seed, getattr(a, "clock", None),
-                                      getattr(a, "port", None)))
+                                      getattr(a, "port", None), getattr(a, "record", None),
+                                      getattr(a, "per_process", 1), getattr(a, "in_process", False)))
     if a.command == "agent":
         from agents import node
         from agents.config import load_agent_config
 
+        if a.ids is not None:
+            from agents import host
+
+            try:
+                ids = host.parse_ids(a.ids)
+            except ValueError as exc:
+                raise ConfigError(f"--ids: {exc}") from None
+            return host.main([load_agent_config(a.scenario, i, _zenoh(a), a.seed) for i in ids])
         return node.main(load_agent_config(a.scenario, a.id, _zenoh(a), a.seed))
     if a.command == "world":
         from world import node as world_node
@@ -120,6 +150,30 @@ def dispatch(a: argparse.Namespace) -> int:
 
         sc = load_scenario(a.scenario, a.seed, a.clock)
         return world_node.main(world_node.WorldConfig(sc, _zenoh(a), a.out, a.wait_agents))
+    if a.command == "experiment":
+        from swarm import experiment
+
+        return experiment.main(experiment.load_sweep(a.sweep, a.mode), a.out, a.jobs)
+    if a.command == "replay":
+        from agents.bus import Stop, session_for
+        from swarm import recording
+
+        with session_for(_zenoh(a)) as s:
+            sent = recording.replay(s, a.recording, a.speed, Stop().install())
+        print(f"replayed {sent} messages from {a.recording}")
+        return 0
+    if a.command == "plot":
+        from agents.config import arena_limits, read_toml
+        from swarm import recording
+
+        lim = arena_limits(read_toml(a.scenario)) if a.scenario else None
+        try:
+            made = recording.plot(a.recording, a.out or a.recording.parent,
+                                  lim.width if lim else None, lim.height if lim else None)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        print("wrote " + ", ".join(map(str, made)))
+        return 0
     if a.command == "router":
         from swarm import router
 

@@ -10,12 +10,16 @@ from __future__ import annotations
 import json
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.bus import session_for
+from agents.config import ZenohConfig
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
-from world.scenario import load_scenario
+from swarm.recording import McapLog, recording
+from world.scenario import Scenario, load_scenario
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,9 @@ class RunConfig:
     seed: int | None = None
     clock: str | None = None  # lockstep | realtime; default from the scenario
     port: int | None = None  # router port; default a free one
+    record: Path | None = None  # MCAP file of all bus traffic
+    per_process: int = 1  # agents hosted by one agent process
+    in_process: bool = False  # the fast mode: world/local.py, no processes, no network
 
 
 class RunFailed(RuntimeError):
@@ -33,6 +40,8 @@ class RunFailed(RuntimeError):
 
 def run(cfg: RunConfig) -> dict[str, Any]:
     sc = load_scenario(cfg.scenario, cfg.seed, cfg.clock)  # fail here, before any process starts
+    if cfg.in_process:
+        return _run_in_process(cfg, sc)
     port = cfg.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     common = ["--connect", endpoint, "--mode", "client"]
@@ -41,14 +50,20 @@ def run(cfg: RunConfig) -> dict[str, Any]:
     cfg.out.mkdir(parents=True, exist_ok=True)
     summary_path = cfg.out / "summary.json"
     summary_path.unlink(missing_ok=True)
-    with Fleet(log_dir=cfg.out / "logs") as fleet:
+    with Fleet(log_dir=cfg.out / "logs") as fleet, ExitStack() as stack:
         fleet.start("router", swarm_cmd("router", "--listen", endpoint))
         wait_port(port)
+        if cfg.record is not None:
+            # Subscribed before the world starts, so the first frame is in the file.
+            session = stack.enter_context(session_for(ZenohConfig(mode="client", connect=(endpoint,))))
+            stack.enter_context(recording(session, cfg.record))
         fleet.start("world", swarm_cmd("world", str(cfg.scenario), "--out", str(cfg.out), *common, *seed,
                                        *clock), show_stderr=True)
-        for i in range(sc.robots):
-            fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(cfg.scenario),
-                                                *common, *seed))
+        for i in range(0, sc.robots, cfg.per_process):
+            ids = f"{i}-{min(i + cfg.per_process, sc.robots) - 1}"
+            which = ["--id", str(i)] if cfg.per_process == 1 else ["--ids", ids]
+            fleet.start(f"agent/{i}" if cfg.per_process == 1 else f"agents/{ids}",
+                        swarm_cmd("agent", *which, "--scenario", str(cfg.scenario), *common, *seed))
         while True:
             done = dict(fleet.exited())
             if "world" in done:
@@ -61,6 +76,18 @@ def run(cfg: RunConfig) -> dict[str, Any]:
                 raise RunFailed(f"{names} died before the run ended; see {cfg.out}/logs")
             time.sleep(0.05)
     return dict(json.loads(summary_path.read_text()))
+
+
+def _run_in_process(cfg: RunConfig, sc: Scenario) -> dict[str, Any]:
+    from world.local import run_local
+
+    if cfg.record is None:
+        return run_local(sc, cfg.out)[0]
+    log = McapLog(cfg.record)
+    try:
+        return run_local(sc, cfg.out, log.write)[0]
+    finally:
+        log.close()
 
 
 def describe(summary: dict[str, Any], out: Path) -> str:

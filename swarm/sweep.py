@@ -1,0 +1,236 @@
+"""Sweeps, as pure logic: the file, its expansion into trials, one trial's
+scenario file, results rows and the statistics of a cell. No processes here
+(swarm/experiment.py runs them).
+
+A sweep file:
+
+    name = "topology-x-loss"
+    scenarios = ["../scenarios/paper-1-one-target.toml"]  # relative to this file
+    seeds = 10                      # 1..10, or a list [3, 5, 8]
+    mode = "in-process"             # or "zenoh": every agent its own process
+    [set]                           # applied to every trial
+    sharing.radius = 60.0
+    [vary]                          # the cartesian product of these
+    sharing.topology = ["global", "radius", "ring", "none"]
+    sharing.loss = [0.0, 0.5]
+    controller.w = [0.3, 0.5]
+
+A key is any scenario key, dotted (`robots.count`, `controller.c1`,
+`sharing.delay`, `time_limit`); the trial's scenario file is checked like any
+other, so a misspelt key fails before anything runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.config import ConfigError, read_toml
+
+MODES = ("zenoh", "in-process")
+Value = str | int | float | bool
+
+
+@dataclass(frozen=True)
+class Sweep:
+    name: str
+    source: Path
+    scenarios: tuple[Path, ...]
+    seeds: tuple[int, ...]
+    mode: str
+    fixed: tuple[tuple[str, Value], ...]
+    vary: tuple[tuple[str, tuple[Value, ...]], ...]
+    per_process: int = 1
+
+
+@dataclass(frozen=True)
+class Trial:
+    scenario: Path
+    seed: int
+    params: tuple[tuple[str, Value], ...]  # the varied keys' values, in the sweep's order
+
+    @property
+    def cell(self) -> str:
+        """Everything but the seed: trials of one cell differ only by chance."""
+        return "|".join([self.scenario.stem, *(f"{k}={v}" for k, v in self.params)])
+
+    @property
+    def ident(self) -> str:
+        return f"{self.cell}|seed={self.seed}"
+
+    @property
+    def folder(self) -> str:
+        """A file-system-safe name that is still readable, unique by its hash."""
+        slug = re.sub(r"[^A-Za-z0-9.=_-]+", "_", self.ident)[:80]
+        return f"{slug}-{hashlib.sha1(self.ident.encode()).hexdigest()[:8]}"
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out |= _flatten(v, f"{prefix}{k}.")
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _scalar(v: Any) -> bool:
+    return isinstance(v, (str, int, float, bool))
+
+
+def load_sweep(path: Path, mode: str | None = None) -> Sweep:
+    t = read_toml(path)
+    t.reject_unknown({"name", "scenarios", "seeds", "mode", "set", "vary", "per_process"})
+    names = t.data.get("scenarios")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise t.fail("scenarios", "must be a non-empty array of scenario file names")
+    scenarios = tuple((path.parent / n).resolve() for n in names)
+    for s in scenarios:
+        if not s.is_file():
+            raise t.fail("scenarios", f"no such file {s}")
+    seeds_v = t.data.get("seeds", 1)
+    if isinstance(seeds_v, int) and not isinstance(seeds_v, bool) and seeds_v >= 1:
+        seeds = tuple(range(1, seeds_v + 1))
+    elif isinstance(seeds_v, list) and seeds_v and all(isinstance(x, int) and not isinstance(x, bool)
+                                                       for x in seeds_v):
+        seeds = tuple(seeds_v)
+    else:
+        raise t.fail("seeds", "must be a count >= 1 or an array of integers")
+    fixed = _flatten(t.table("set").data)
+    for k, v in fixed.items():
+        if not _scalar(v):
+            raise t.fail(f"set.{k}", "must be a number, string or bool")
+    vary = _flatten(t.table("vary").data)
+    for k, v in vary.items():
+        if not isinstance(v, list) or not v or not all(_scalar(x) for x in v):
+            raise t.fail(f"vary.{k}", "must be a non-empty array of numbers, strings or bools")
+        if k in fixed:
+            raise t.fail(f"vary.{k}", "is also under [set]")
+        if k == "seed":
+            raise t.fail("vary.seed", "use seeds = ... instead")
+    return Sweep(
+        name=t.text("name", path.stem), source=path, scenarios=scenarios, seeds=seeds,
+        mode=mode or t.text("mode", "zenoh", MODES), fixed=tuple(fixed.items()),
+        vary=tuple((k, tuple(v)) for k, v in vary.items()), per_process=t.whole("per_process", 1, 1))
+
+
+def expand(sw: Sweep) -> list[Trial]:
+    """Every trial, cells in the sweep's order, seeds innermost, so a partial run
+    covers whole cells first."""
+    keys = [k for k, _ in sw.vary]
+    out: list[Trial] = []
+    for sc in sw.scenarios:
+        for combo in itertools.product(*(v for _, v in sw.vary)):
+            params = tuple(zip(keys, combo, strict=True))
+            out.extend(Trial(sc, seed, params) for seed in sw.seeds)
+    return out
+
+
+def scenario_data(sw: Sweep, trial: Trial) -> dict[str, Any]:
+    """The base scenario's TOML data with the sweep's settings, the trial's values and seed."""
+    with trial.scenario.open("rb") as fh:
+        data = tomllib.load(fh)
+    for key, value in (*sw.fixed, *trial.params, ("seed", trial.seed)):
+        node = data
+        *path, last = key.split(".")
+        for p in path:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"{sw.source}: {key}: {p} is not a table in {trial.scenario.name}")
+            node = nxt
+        node[last] = value
+    return data
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{v} cannot be written to TOML")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a valid TOML basic string
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ConfigError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dump_toml(data: dict[str, Any], prefix: str = "") -> str:
+    """Enough TOML for scenario files: scalars, arrays, tables, arrays of tables."""
+    lines: list[str] = []
+    tables: list[tuple[str, Any]] = []
+    for k, v in data.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            tables.extend((k, [x]) for x in v)
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in tables:
+        name = f"{prefix}{k}"
+        if isinstance(v, list):
+            out += f"\n[[{name}]]\n" + dump_toml(v[0], f"{name}.")
+        else:
+            out += f"\n[{name}]\n" + dump_toml(v, f"{name}.")
+    return out
+
+
+def row(trial: Trial, summary: dict[str, Any]) -> dict[str, Any]:
+    """One results.csv row: the trial, then every summary field; maps of figures are
+    spread into columns, anything longer (per-robot lists, per-process drops) is JSON."""
+    out: dict[str, Any] = {"trial": trial.ident, "cell": trial.cell, "scenario_file": trial.scenario.stem,
+                           "seed": trial.seed}
+    out |= {k: v for k, v in trial.params}
+    for k, v in summary.items():
+        if isinstance(v, dict) and all(_scalar(x) or x is None for x in v.values()):
+            out |= {f"{k}.{kk}": vv for kk, vv in v.items()}
+        elif isinstance(v, (dict, list)):
+            out[k] = json.dumps(v, separators=(",", ":"))
+        elif k not in out:
+            out[k] = v
+    return out
+
+
+def quantile(xs: list[float], q: float) -> float:
+    """Linear-interpolated quantile that lets +inf through (a trial that never finished)."""
+    s = sorted(xs)
+    pos = q * (len(s) - 1)
+    lo, hi = math.floor(pos), math.ceil(pos)
+    if lo == hi or s[lo] == s[hi]:
+        return s[lo]
+    if math.isinf(s[hi]):
+        return math.inf
+    return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+
+
+@dataclass(frozen=True)
+class CellStats:
+    n: int
+    success: float  # fraction of trials where every robot reached a target
+    median: float  # s to all reached; a trial that did not finish counts as +inf
+    q1: float
+    q3: float
+    collisions: float  # mean per trial, all kinds
+
+    @property
+    def iqr(self) -> float:
+        return self.q3 - self.q1
+
+
+def cell_stats(rows: list[dict[str, Any]]) -> CellStats:
+    times = [float(r["time_to_all_reached_s"]) if r.get("all_reached") in (True, "True")
+             and r.get("time_to_all_reached_s") not in (None, "") else math.inf for r in rows]
+    coll = [sum(float(r.get(f"collisions.{k}", 0) or 0) for k in ("robot_robot", "robot_wall", "robot_obstacle"))
+            for r in rows]
+    return CellStats(len(rows), sum(not math.isinf(t) for t in times) / len(rows), quantile(times, 0.5),
+                     quantile(times, 0.25), quantile(times, 0.75), sum(coll) / len(rows))
