@@ -55,7 +55,10 @@ class AgentNode:
             queryables = [
                 s.declare_queryable(keys.GBEST_ALL, self._answer_gbest),
                 s.declare_queryable(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
-                                    lambda q: q.reply(q.key_expr, self.stats().encode())),
+                                    # On our own key, not the query's (it may be a wildcard the
+                                    # router's access control would refuse a reply on).
+                                    lambda q: q.reply(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
+                                                      self.stats().encode())),
             ]
             joined = [self._decode_gbest(key, payload)
                       for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT)]

@@ -206,7 +206,7 @@ class GatewayNode:
             inbox = Inbox()
             inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
             stats_q = s.declare_queryable(keys.stats_key(keys.ROLE_GATEWAY, 0),
-                                          lambda q: q.reply(q.key_expr, self._last_stats))
+                                          lambda q: q.reply(keys.stats_key(keys.ROLE_GATEWAY, 0), self._last_stats))
             self._last_stats = self.stats(time.monotonic()).encode()
             stats_pub = s.declare_publisher(keys.stats_key(keys.ROLE_GATEWAY, 0))
             sensor_pubs = {rid: s.declare_publisher(keys.sensors_key(rid),

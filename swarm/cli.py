@@ -19,10 +19,24 @@ def _zenoh_args(p: argparse.ArgumentParser, mode: str = "peer") -> None:
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                    help="endpoint to listen on (repeatable)")
     g.add_argument("--mode", choices=("peer", "client", "router"), default=mode)
+    g.add_argument("--user", default="", help="usrpwd username (deploy/README.md: robotN, world, tracker, ...)")
+    g.add_argument("--credentials", type=Path, metavar="FILE",
+                   help="user:password lines; the password of --user is read from it")
+    g.add_argument("--tls-ca", default="", metavar="PEM", help="CA certificate trusted for tls/ endpoints")
+    g.add_argument("--config", default="", metavar="FILE.json5",
+                   help="a zenoh config file (routers: auth, access control, TLS); flags override it")
 
 
 def _zenoh(a: argparse.Namespace) -> ZenohConfig:
-    return ZenohConfig(mode=a.mode, connect=tuple(a.connect), listen=tuple(a.listen))
+    password = ""
+    if a.user:
+        from swarm.secure import password_for
+
+        if a.credentials is None:
+            raise ConfigError("--user needs --credentials FILE")
+        password = password_for(a.credentials, a.user)
+    return ZenohConfig(mode=a.mode, connect=tuple(a.connect), listen=tuple(a.listen), user=a.user,
+                       password=password, root_ca=a.tls_ca, config_file=a.config)
 
 
 def _clock_args(p: argparse.ArgumentParser) -> None:
@@ -64,6 +78,7 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--out", type=Path)
     w.add_argument("--seed", type=int)
     w.add_argument("--wait-agents", type=int, help="agents alive before the first step (default: all)")
+    w.add_argument("--checkpoint", type=Path, metavar="FILE", help="save the run here and resume from it on start")
     _clock_args(w)
     _zenoh_args(w)
 
@@ -85,6 +100,15 @@ def parser() -> argparse.ArgumentParser:
 
     ro = sub.add_parser("router", help="a Zenoh router")
     _zenoh_args(ro, mode="router")
+
+    up = sub.add_parser("up", help="start and supervise a site: router, pose source, gateway, agents")
+    up.add_argument("site", type=Path, help="site TOML (deploy/site.toml)")
+    up.add_argument("--run-dir", type=Path, help="state, logs and configs (default: the site's run_dir)")
+    st = sub.add_parser("status", help="what is alive, each robot's pose age and link health")
+    st.add_argument("--run-dir", type=Path, default=Path("run"))
+    st.add_argument("--json", action="store_true")
+    dn = sub.add_parser("down", help="stop everything `swarm up` started")
+    dn.add_argument("--run-dir", type=Path, default=Path("run"))
 
     t = sub.add_parser("tracker", help="the overhead camera: ArUco markers to robot poses on the frame key")
     t.add_argument("action", nargs="?", choices=("track", "calibrate"), default="track",
@@ -149,7 +173,8 @@ def dispatch(a: argparse.Namespace) -> int:
         from world.scenario import load_scenario
 
         sc = load_scenario(a.scenario, a.seed, a.clock)
-        return world_node.main(world_node.WorldConfig(sc, _zenoh(a), a.out, a.wait_agents))
+        return world_node.main(world_node.WorldConfig(sc, _zenoh(a), a.out, a.wait_agents,
+                                                      checkpoint=a.checkpoint))
     if a.command == "experiment":
         from swarm import experiment
 
@@ -177,9 +202,17 @@ def dispatch(a: argparse.Namespace) -> int:
     if a.command == "router":
         from swarm import router
 
-        if not a.listen:
+        if not a.listen and not a.config:
             a.listen = ["tcp/127.0.0.1:7447"]
         return router.main(_zenoh(a))
+    if a.command in ("up", "status", "down"):
+        from swarm import supervise
+
+        if a.command == "up":
+            return supervise.up(supervise.load_site(a.site, a.run_dir))
+        if a.command == "status":
+            return supervise.status(a.run_dir, a.json)
+        return supervise.down(a.run_dir)
     if a.command == "tracker":
         from tracker import calibrate
         from tracker import node as tracker_node

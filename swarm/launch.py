@@ -54,11 +54,12 @@ class Fleet:
     log_dir: Path | None = None
     children: dict[str, Child] = field(default_factory=dict)
 
-    def start(self, name: str, argv: list[str], show_stderr: bool = False) -> Child:
+    def start(self, name: str, argv: list[str], show_stderr: bool = False, append: bool = False) -> Child:
+        """`append` keeps the log of an earlier process of that name (a restart)."""
         log = None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = (self.log_dir / f"{name.replace('/', '-')}.log").open("wb")
+            log = (self.log_dir / f"{name.replace('/', '-')}.log").open("ab" if append else "wb")
         err = None if show_stderr else (log or subprocess.DEVNULL)
         proc = subprocess.Popen(argv, stdout=log or subprocess.DEVNULL, stderr=err,
                                 stdin=subprocess.DEVNULL, start_new_session=True)

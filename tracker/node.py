@@ -167,7 +167,7 @@ class TrackerNode:
                 # A camera cannot wait: a slow link drops a frame rather than stall the capture.
                 pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.DROP)
                 stats_key = keys.stats_key(keys.ROLE_TRACKER, 0)
-                stats_q = s.declare_queryable(stats_key, lambda q: q.reply(q.key_expr, self.stats().encode()))
+                stats_q = s.declare_queryable(stats_key, lambda q: q.reply(stats_key, self.stats().encode()))
                 token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_TRACKER, 0))
                 log.info("tracker reading %s (%s, %.1f fps)", cfg.camera, "file" if is_file else "live", fps)
                 self._loop(stop, cap, is_file, fps, out, lambda f: pub.put(f.encode()),

@@ -119,7 +119,7 @@ class WorldNode:
             inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
             inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
             stats_q = s.declare_queryable(keys.stats_key(keys.ROLE_WORLD, 0),
-                                          lambda q: q.reply(q.key_expr, self._stats().encode()))
+                                          lambda q: q.reply(keys.stats_key(keys.ROLE_WORLD, 0), self._stats().encode()))
             token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_WORLD, 0))
             frame_pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.BLOCK)
             sensor_pubs = [s.declare_publisher(keys.sensors_key(i), congestion_control=zenoh.CongestionControl.BLOCK)
