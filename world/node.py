@@ -299,7 +299,7 @@ def _edge_totals(agent_stats: dict[str, Stats]) -> dict[str, float]:
     for st in agent_stats.values():
         for k, v in st.figures.items():
             if k.startswith("gbest_") and k != "gbest_at_join":
-                out[k] = out.get(k, 0) + v
+                out[k] = out.get(k, 0) + (v if k.endswith("_s") else int(v))  # counts travel as floats
     return out
 
 
