@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from agents import const, laws
 from agents.claims import ClaimRules, PoseHistory, check_claim, consensus
 from agents.config import AgentConfig
-from agents.controllers import Controller, Observation, make_controller
+from agents.controllers import Controller, Observation, Range, make_controller
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
 
 PENDING_MAX = 64  # claims held for a frame not yet seen
@@ -34,6 +34,7 @@ class AgentCore:
         self.steps = 0
         self.stale_frames = 0
         self.centres: dict[int, laws.Vec] = {}
+        self.heard: list[GBest] = []  # claims taken since the last frame, for the controller
         self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
         self.history = PoseHistory(cfg.limits.robots, self.rules)
         self.pending: list[GBest] = []  # claims stamped after the newest frame we have
@@ -55,6 +56,7 @@ class AgentCore:
             self.last_rejection = reason
             return
         self.gbest[msg.target] = msg
+        self.heard.append(msg)
 
     def adopt(self, claims: list[GBest]) -> None:
         """gBest fetched on joining: too old to check against frames we never saw,
@@ -93,8 +95,10 @@ class AgentCore:
             return Outbox(WheelCommand(self.robot, frame.seq, 0.0, 0.0), None)
         others = tuple(p for p in frame.poses
                        if p.robot != self.robot and frame.stamp - p.stamp <= const.POSE_STALE_AFTER)
+        ranges = tuple(Range(t.target, laws.distance((me.x, me.y), (t.x, t.y)), t.radius) for t in frame.targets)
         obs = Observation(self.robot, frame.stamp, me, others, frame.targets,
-                          self.sensors.bits if self.sensors else 0, self.gbest)
+                          self.sensors.bits if self.sensors else 0, self.gbest, ranges, tuple(self.heard))
+        self.heard = []
         d = self.controller.step(obs)
         claim = d.claim
         if claim is not None:

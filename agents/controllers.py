@@ -28,8 +28,20 @@ DRIFT_GIVE_UP = 20.0  # s of drifting before trying afresh
 
 
 @dataclass(frozen=True)
+class Range:
+    """What the paper says a robot knows of a target: how far its centre is (cm),
+    and how big the area is (cm)."""
+
+    target: int
+    distance: float
+    radius: float
+
+
+@dataclass(frozen=True)
 class Observation:
-    """What one robot knows at one sampling instant."""
+    """What one robot knows at one sampling instant. `targets` carries the target
+    positions Eq. (4) needs; a controller that keeps to the paper's stricter word
+    (distances only) reads `ranges` and never `targets`."""
 
     robot: int
     stamp: float  # s, the frame's time
@@ -38,6 +50,8 @@ class Observation:
     targets: tuple[Target, ...]
     sensors: int  # bits as the robot reported them
     gbest: Mapping[int, GBest]  # best claim known per target
+    ranges: tuple[Range, ...] = ()
+    heard: tuple[GBest, ...] = ()  # claims taken since the last sampling: others' ranges at known spots
 
 
 @dataclass(frozen=True)
