@@ -20,6 +20,43 @@ from agents.messages import Pose, Target
 from world.scenario import Rect, Scenario, TargetSpec
 
 RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
+# Above this many robots, robot-robot sensing and contacts look only at pairs a cell
+# list finds close (O(n)); below, every pair (O(n^2) numpy is faster for few robots).
+# Both compute each pair's figures with the same operations, so results are identical.
+GRID_ABOVE = 64
+
+
+def near_pairs(xy: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair i < j with centres closer than `reach`, sorted by (i, j), from a
+    cell list of side `reach` (only the 3 x 3 neighbouring cells can hold one)."""
+    cell = np.floor(xy / reach).astype(np.int64)
+    cell -= cell.min(axis=0)
+    span = int(cell[:, 1].max()) + 3
+    key = (cell[:, 0] + 1) * span + cell[:, 1] + 1
+    order = np.argsort(key, kind="stable")
+    sorted_keys = key[order]
+    ii, jj = [], []
+    for ox in (-1, 0, 1):
+        for oy in (-1, 0, 1):
+            want = key + ox * span + oy
+            lo = np.searchsorted(sorted_keys, want, "left")
+            hi = np.searchsorted(sorted_keys, want, "right")
+            count = hi - lo
+            if not count.any():
+                continue
+            i = np.repeat(np.arange(len(xy)), count)
+            starts = np.repeat(lo, count)
+            offs = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+            ii.append(i)
+            jj.append(order[starts + offs])
+    i, j = np.concatenate(ii), np.concatenate(jj)
+    keep = i < j
+    i, j = i[keep], j[keep]
+    d2 = (xy[i, 0] - xy[j, 0]) ** 2 + (xy[i, 1] - xy[j, 1]) ** 2
+    keep = d2 < reach * reach
+    i, j = i[keep], j[keep]
+    srt = np.lexsort((j, i))
+    return i[srt], j[srt]
 SENSOR_WEIGHTS = (0b100, 0b010, 0b001)  # left, front, right, as in SENSOR_ANGLES
 
 
@@ -154,7 +191,16 @@ class Arena:
         hit = (ex < 0) | (ex > w) | (ey < 0) | (ey > h)
         for x0, y0, x1, y1 in self._obs:
             hit |= _segment_hits_rect(ox, oy, dx, dy, SENSOR_RANGE, x0, y0, x1, y1)
-        if n > 1:
+        if n > GRID_ABOVE:
+            # Only bodies whose centre can be within a ray's reach: 2 radii + range.
+            i, j = near_pairs(self.state[:, :2], 2 * ROBOT_RADIUS + SENSOR_RANGE + 1e-6)
+            me, other = np.concatenate([i, j]), np.concatenate([j, i])
+            px = x[other][:, None, None] - ox[me]
+            py = y[other][:, None, None] - oy[me]
+            along = np.clip(px * dx[me] + py * dy[me], 0.0, SENSOR_RANGE)
+            cx, cy = px - along * dx[me], py - along * dy[me]
+            np.logical_or.at(hit, me, (cx * cx + cy * cy) < ROBOT_RADIUS**2)
+        elif n > 1:
             # Other bodies: closest point of each ray segment to each other robot's centre.
             px = x[None, None, None, :] - ox[..., None]
             py = y[None, None, None, :] - oy[..., None]
@@ -217,13 +263,19 @@ class Arena:
                     self._touch_obs.discard((i, j))
         if self.n < 2:
             return
-        d = np.hypot(s[:, 0, None] - s[None, :, 0], s[:, 1, None] - s[None, :, 1])
-        close = np.argwhere(np.triu(d < ROBOT_DIAMETER, 1))
-        now = {(int(i), int(j)) for i, j in close}
+        if self.n > GRID_ABOVE:
+            ci, cj = near_pairs(s[:, :2], ROBOT_DIAMETER + 1e-6)  # the test below is the exact one
+            dist = np.hypot(s[ci, 0] - s[cj, 0], s[ci, 1] - s[cj, 1])
+            d = {(int(i), int(j)): float(v) for i, j, v in zip(ci, cj, dist, strict=True)}
+        else:
+            full = np.hypot(s[:, 0, None] - s[None, :, 0], s[:, 1, None] - s[None, :, 1])
+            d = {(int(i), int(j)): float(full[i, j]) for i, j in np.argwhere(np.triu(full < ROBOT_DIAMETER, 1))}
+        # Insertion in (i, j) order either way, so the pushes below run in the same order.
+        now = {p for p, v in d.items() if v < ROBOT_DIAMETER}
         self.collisions.robot_robot += len(now - self._touch_rr)
         self._touch_rr = now
         for i, j in now:  # push the pair apart along the line of centres
-            dij = max(float(d[i, j]), 1e-9)
+            dij = max(d[i, j], 1e-9)
             push = (ROBOT_DIAMETER - dij) / 2
             ux, uy = (s[j, 0] - s[i, 0]) / dij, (s[j, 1] - s[i, 1]) / dij
             s[i, 0] -= ux * push
