@@ -15,6 +15,7 @@ and the router that `swarm up` writes into its run dir come from one place:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import secrets
 import sys
@@ -118,20 +119,37 @@ def access_control(robots: int) -> dict[str, Any]:
             "policies": policies}
 
 
+def router_id(endpoint: str) -> str:
+    """A router's zenoh id, derived from the endpoint it listens on (and others dial)."""
+    return "5" + hashlib.sha256(endpoint.encode()).hexdigest()[:31]
+
+
 def router_config(robots: int, dictionary_file: str, listen: list[str], connect: list[str] | None = None,
-                  tls: dict[str, str] | None = None) -> dict[str, Any]:
+                  tls: dict[str, str] | None = None, zid: str | None = None,
+                  trusted: list[str] | None = None) -> dict[str, Any]:
     """A router's whole zenoh config. `connect` links it to other routers, as the
-    `router` user whose password is read from the same dictionary file."""
+    `router` user whose password is read from the same dictionary file.
+
+    usrpwd only authenticates the side that dials: the router it dials is
+    anonymous here, so it is trusted by zenoh id instead. Ids default to
+    `router_id` of the first listen endpoint and of each connect endpoint."""
     auth: dict[str, Any] = {"dictionary_file": dictionary_file}
     if connect:
         auth |= {"user": ROUTER_USER, "password": password_for(dictionary_file, ROUTER_USER)}
+    acl = access_control(robots)
+    trust = trusted if trusted is not None else [router_id(e) for e in connect or []]
+    if trust:
+        acl["subjects"].append({"id": "dialled-routers", "zids": trust})
+        acl["policies"].append({"id": "dialled-routers", "rules": ["deliver", "relay"],
+                                "subjects": ["dialled-routers"]})
     conf: dict[str, Any] = {
+        "id": zid or router_id(listen[0]),
         "mode": "router",
         "listen": {"endpoints": listen},
         "connect": {"endpoints": connect or []},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
         "transport": {"auth": {"usrpwd": auth}},
-        "access_control": access_control(robots),
+        "access_control": acl,
     }
     if tls:
         conf["transport"]["link"] = {"tls": tls}

@@ -1,0 +1,109 @@
+"""Helpers for the deployment and fault tests (and bench/deploy.py): a site file on
+free ports, `swarm up` as a child, an operator session that watches the bus."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import zenoh
+from swarmkit import ROOT, SCENARIOS, wait_for
+
+from agents import keys
+from agents.bus import session_for
+from agents.config import ZenohConfig
+from agents.messages import Frame
+from swarm import secure
+from swarm.launch import Fleet, free_port, swarm_cmd
+
+PAPER1 = SCENARIOS / "paper-1-one-target.toml"
+SEED = 5
+
+
+def write_site(d: Path, *, port: int | None = None, secure_: bool = True, clock: str = "lockstep",
+               source: str = "world", ids: list[int] | None = None, listen: str | None = None,
+               connect: list[str] | None = None, scenario: Path = PAPER1, robots: int = 6,
+               credentials: Path | None = None) -> Path:
+    """A site TOML in d; its credentials file too unless one is given."""
+    d.mkdir(parents=True, exist_ok=True)
+    listen = listen or f"tcp/127.0.0.1:{port or free_port()}"
+    lines = ['run_dir = "run"', "[router]", f"listen = [{json.dumps(listen)}]",
+             f"connect = {json.dumps(connect or [])}"]
+    if secure_:
+        if credentials is None:
+            credentials = d / "credentials.txt"
+            credentials.write_text(secure.make_credentials(robots))
+        lines += ["[security]", f"credentials = {json.dumps(str(credentials))}"]
+    lines += ["[pose]", f'source = "{source}"', f"scenario = {json.dumps(str(scenario))}", f"seed = {SEED}",
+              f'clock = "{clock}"']
+    if ids is not None:
+        lines += ["[agents]", f"ids = {json.dumps(ids)}"]
+    lines += ["[supervise]", "backoff_first = 0.2", "backoff_max = 2.0", "steady_after = 5.0"]
+    path = d / "site.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def state(run_dir: Path) -> dict | None:
+    try:
+        return json.loads((run_dir / "state.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def start_up(fleet: Fleet, site: Path, name: str = "up", prefix: tuple[str, ...] = ()) -> Path:
+    run_dir = site.parent / "run"
+    fleet.start(name, [*prefix, *swarm_cmd("up", str(site))])
+    wait_for(lambda: state(run_dir), 30, "swarm up's state.json")
+    return run_dir
+
+
+def operator(site: Path) -> ZenohConfig:
+    st = state(site.parent / "run")
+    assert st is not None
+    user, password = "", ""
+    if st["operator"]:
+        user = st["operator"][0]
+        password = secure.password_for(st["operator"][1], user)
+    return ZenohConfig(mode="client", connect=(st["connect"],), user=user, password=password)
+
+
+class Watch:
+    """What an operator sees: frames (with arrival time) and liveliness changes."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.frames: list[tuple[float, Frame]] = []
+        self.events: list[tuple[float, str, bool]] = []  # wall, key, alive
+        self._subs = [
+            session.declare_subscriber(keys.FRAME, self._frame),
+            session.liveliness().declare_subscriber(keys.ALIVE_ALL, self._alive, history=True),
+        ]
+
+    def _frame(self, sample: zenoh.Sample) -> None:
+        self.frames.append((time.monotonic(), Frame.decode(sample.payload.to_bytes())))
+
+    def _alive(self, sample: zenoh.Sample) -> None:
+        self.events.append((time.monotonic(), str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+
+    @property
+    def stamp(self) -> float:
+        return self.frames[-1][1].stamp if self.frames else -1.0
+
+    def first(self, key: str, alive: bool, after: float) -> float | None:
+        for t, k, a in self.events:
+            if k == key and a == alive and t >= after:
+                return t
+        return None
+
+
+def summary(run_dir: Path) -> dict:
+    return json.loads((run_dir / "world" / "summary.json").read_text())
+
+
+def wait_done(fleet: Fleet, name: str = "up", timeout: float = 120) -> int:
+    return fleet.children[name].proc.wait(timeout=timeout)
+
+
+__all__ = ["PAPER1", "ROOT", "SEED", "Watch", "operator", "session_for", "start_up", "state", "summary",
+           "wait_done", "write_site"]

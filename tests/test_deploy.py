@@ -1,0 +1,304 @@
+"""Deployment over real Zenoh: authentication, access control, `swarm up` supervision
+and the faults a site must survive. Each fault test ends in a completed run and a
+complete summary. Measured times are printed (pytest -s) and checked loosely."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import zenoh
+from deploykit import SEED, Watch, operator, start_up, state, summary, wait_done, write_site
+from swarmkit import dump_logs, wait_for
+
+from agents import keys
+from agents.bus import fetch, open_session, session_for
+from agents.config import ZenohConfig
+from agents.messages import GBest, Stats, WheelCommand
+from swarm import secure
+from swarm.launch import free_port, swarm_cmd, wait_port
+
+
+def _complete(s: dict, robots: int = 6) -> None:
+    assert s["all_reached"], s
+    assert len(s["reach_time_s"]) == s["robots"] == robots
+    assert set(s["dropped_messages"]) == {f"agent/{i}" for i in range(robots)} | {"world/0"}, s["dropped_messages"]
+
+
+def _secure_router(fleet, tmp_path, robots: int = 3) -> tuple[str, dict[str, str]]:
+    creds = tmp_path / "credentials.txt"
+    creds.write_text(secure.make_credentials(robots))
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    conf = tmp_path / "router.json5"
+    conf.write_text(secure.render(secure.router_config(robots, str(creds), [endpoint])))
+    fleet.start("router", swarm_cmd("router", "--config", str(conf)))
+    wait_port(port)
+    return endpoint, secure.read_credentials(creds)
+
+
+def test_bad_credentials_fail_loudly_for_clients_and_peers(fleet, tmp_path):
+    endpoint, creds = _secure_router(fleet, tmp_path)
+    for mode in ("client", "peer"):
+        t0 = time.monotonic()
+        with pytest.raises(zenoh.ZError):
+            open_session(ZenohConfig(mode=mode, connect=(endpoint,), user="robot1", password="wrong"))
+        assert time.monotonic() - t0 < 10, f"a {mode} with a bad password must fail, not hang"
+    # And through the CLI: a non-zero exit with the reason, promptly.
+    bad = tmp_path / "bad.txt"
+    bad.write_text("robot1:wrong\n")
+    proc = subprocess.run(swarm_cmd("agent", "--id", "1", "--mode", "peer", "--connect", endpoint,
+                                    "--user", "robot1", "--credentials", str(bad)),
+                          capture_output=True, text=True, timeout=30, check=False)
+    assert proc.returncode != 0
+    with session_for(ZenohConfig(mode="client", connect=(endpoint,), user="robot1", password=creds["robot1"])):
+        pass
+
+
+def test_robot_credentials_publish_only_that_robots_keys(fleet, tmp_path):
+    endpoint, creds = _secure_router(fleet, tmp_path)
+
+    def as_user(user: str) -> ZenohConfig:
+        return ZenohConfig(mode="client", connect=(endpoint,), user=user, password=creds[user])
+
+    got: list[str] = []
+    with session_for(as_user(secure.WORLD_USER)) as world, session_for(as_user("robot1")) as r1:
+        _sub = world.declare_subscriber("swarm/**", lambda s: got.append(str(s.key_expr)))
+        tokens: list[str] = []
+        _live = world.liveliness().declare_subscriber(keys.ALIVE_ALL, lambda s: tokens.append(str(s.key_expr)))
+        time.sleep(0.3)  # let the subscription reach the router; nothing to wait on yet
+        cmd = WheelCommand(1, 1, 0.0, 0.0).encode()
+        r1.put(keys.cmd_key(2), cmd)  # someone else's robot: refused
+        r1.put(keys.stats_key(keys.ROLE_AGENT, 2), cmd)
+        r1.put(keys.FRAME, cmd)
+        r1.liveliness().declare_token(keys.alive_key(keys.ROLE_AGENT, 2))
+        ok = r1.liveliness().declare_token(keys.alive_key(keys.ROLE_AGENT, 1))
+        r1.put(keys.cmd_key(1), cmd)  # its own: delivered
+        r1.put(keys.gbest_key(0), GBest(0, 1, 1.0, 1.0, 1.0, 0.0).encode())
+        wait_for(lambda: keys.cmd_key(1) in got and keys.gbest_key(0) in got, 5, "robot 1's own puts")
+        wait_for(lambda: keys.alive_key(keys.ROLE_AGENT, 1) in tokens, 5, "robot 1's token")
+        time.sleep(0.2)  # the refused puts were sent first; give them as long as the accepted ones had
+        assert set(got) == {keys.cmd_key(1), keys.gbest_key(0)}, got
+        assert tokens == [keys.alive_key(keys.ROLE_AGENT, 1)], tokens
+        ok.undeclare()
+
+
+def _agent_pid(run_dir, robot: int) -> int:
+    st = state(run_dir)
+    assert st
+    return int(st["processes"][f"agent/{robot}"]["pid"])
+
+
+def test_up_restarts_a_killed_agent_which_rejoins_with_the_gbest(fleet, tmp_path):
+    site = write_site(tmp_path)
+    run_dir = start_up(fleet, site)
+    with session_for(operator(site)) as s:
+        w = Watch(s)
+        wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+        key = keys.alive_key(keys.ROLE_AGENT, 2)
+        old = _agent_pid(run_dir, 2)
+        t0 = time.monotonic()
+        os.kill(old, signal.SIGKILL)
+        gone = wait_for(lambda: w.first(key, False, t0), 5, "agent 2's token to vanish")
+        back = wait_for(lambda: w.first(key, True, t0), 30, "agent 2 restarted")
+        print(f"\nagent SIGKILL: detected {1000 * (gone - t0):.0f} ms, rejoined {back - t0:.2f} s")
+        assert gone - t0 < 0.5
+
+        def rejoined() -> Stats | None:
+            for _, payload in fetch(s, keys.stats_key(keys.ROLE_AGENT, 2), 1.0):
+                st = Stats.decode(payload)
+                if st.figures.get("generation", 0) >= 2:
+                    return st
+            return None
+
+        st = wait_for(rejoined, 20, "the restarted agent's stats")
+        assert isinstance(st, Stats) and st.figures["gbest_at_join"] >= 1, "restarted blind"
+        report = subprocess.run(swarm_cmd("status", "--run-dir", str(run_dir), "--json"), capture_output=True,
+                                text=True, timeout=30, check=False)
+    assert wait_done(fleet) == 0, dump_logs(fleet)
+    status = json.loads(report.stdout) if report.returncode == 0 else {}
+    assert status.get("router", {}).get("reachable"), report.stderr
+    assert keys.alive_key(keys.ROLE_WORLD, 0) in status["tokens"]
+    assert status["processes"]["agent/2"]["restarts"] == 1
+    log = (run_dir / "supervise.log").read_text()
+    assert "agent/2" in log and "restarted" in log
+    s_ = summary(run_dir)
+    _complete(s_)
+    assert s_["lost_agents"] == [2]
+    assert state(run_dir) is None, "swarm up leaves no state behind when the run is over"
+
+
+def test_router_killed_and_restarted_mid_run(fleet, tmp_path):
+    site = write_site(tmp_path)
+    run_dir = start_up(fleet, site)
+    with session_for(operator(site)) as s:
+        w = Watch(s)
+        wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+        st = state(run_dir)
+        assert st
+        t0 = time.monotonic()
+        os.killpg(int(st["processes"]["router"]["pid"]), signal.SIGKILL)
+        at = w.stamp
+        wait_for(lambda: w.stamp > at + 1.0, 60, "frames again after the router restarted")
+        print(f"\nrouter SIGKILL: frames again after {time.monotonic() - t0:.2f} s")
+    assert wait_done(fleet) == 0, dump_logs(fleet)
+    s_ = summary(run_dir)
+    _complete(s_)
+    assert s_["lost_agents"] == [], "a router outage is not every robot dying"
+    assert len(s_["router_outages"]) >= 1, s_["router_outages"]
+    print("outages", s_["router_outages"])
+
+
+def test_pose_source_restarted_mid_run(fleet, tmp_path):
+    site = write_site(tmp_path)
+    run_dir = start_up(fleet, site)
+    with session_for(operator(site)) as s:
+        w = Watch(s)
+        wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+        st = state(run_dir)
+        assert st
+        t0 = time.monotonic()
+        os.killpg(int(st["processes"]["world"]["pid"]), signal.SIGKILL)
+        key = keys.alive_key(keys.ROLE_WORLD, 0)
+        back = wait_for(lambda: w.first(key, True, t0), 30, "the world back")
+        n = len(w.frames)
+        wait_for(lambda: len(w.frames) > n, 30, "frames from the restarted world")
+        print(f"\nworld SIGKILL: token back {back - t0:.2f} s, frames again {w.frames[n][0] - t0:.2f} s")
+    assert wait_done(fleet) == 0, dump_logs(fleet)
+    s_ = summary(run_dir)
+    _complete(s_)
+    assert s_["resumed_at_s"], "the restarted world started afresh instead of resuming"
+    assert s_["resumed_at_s"][0] > 2.0
+
+
+def test_frozen_agent_stops_its_robot_and_the_rest_finish(fleet, tmp_path):
+    site = write_site(tmp_path, clock="realtime", secure_=False)
+    run_dir = start_up(fleet, site)
+    with session_for(operator(site)) as s:
+        w = Watch(s)
+        wait_for(lambda: w.stamp > 3.0, 60, "3 s of real time")
+        pid = _agent_pid(run_dir, 2)
+        stopped_at = w.stamp
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            wait_for(lambda: w.stamp > stopped_at + 1.0, 10, "1 s more")
+            poses = [(f.stamp, f.pose(2)) for _, f in w.frames if f.stamp >= stopped_at - 0.5]
+            moved = [t for (t, p), (_, q) in zip(poses, poses[1:], strict=False)
+                     if p and q and abs(p.x - q.x) + abs(p.y - q.y) > 1e-6]
+            assert moved and moved[0] < stopped_at, "robot 2 was not moving before the freeze"
+            halt = moved[-1] - stopped_at
+            print(f"\nagent SIGSTOP: robot stopped {1000 * halt:.0f} ms after the freeze")
+            # The world drops a command older than 200 ms; one 40 ms tick more for the frame to show it.
+            assert halt <= 0.2 + 0.08 + 0.04, halt
+        finally:
+            os.kill(pid, signal.SIGCONT)
+    assert wait_done(fleet, timeout=150) == 0, dump_logs(fleet)
+    s_ = summary(run_dir)
+    _complete(s_)
+
+
+FLOOD = r"""
+import sys, time
+from agents.bus import open_session
+from agents.config import ZenohConfig
+from agents.messages import GBest
+from swarm.secure import password_for
+endpoint, creds, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+s = open_session(ZenohConfig(mode="client", connect=(endpoint,), user="robot5",
+                             password=password_for(creds, "robot5")))
+try:
+    end, n = time.monotonic() + seconds, 0
+    while time.monotonic() < end:
+        for i in range(100):
+            # Consistent fitness at the target's centre, for robots that were never there,
+            # at stamps now and in the future.
+            s.put("swarm/gbest/0", GBest(0, n % 6, 0.0, 160.0, 110.0, (n % 500) * 0.04).encode())
+            n += 1
+        s.put("swarm/cmd/0", b"\x00")  # robot 5's credentials: refused by the router
+        time.sleep(0.05)
+finally:
+    s.close()
+"""
+
+
+def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path):
+    site = write_site(tmp_path)
+    run_dir = start_up(fleet, site)
+    st = state(run_dir)
+    assert st
+    fleet.start("flood", [sys.executable, "-c", FLOOD, st["connect"], str(tmp_path / "credentials.txt"), "600"])
+    with session_for(operator(site)) as s:
+        w = Watch(s)
+        wait_for(lambda: w.stamp > 5.0, 60, "5 s simulated")
+        refused = {}
+        for _, payload in fetch(s, "swarm/stats/agent/*", 1.0):
+            m = Stats.decode(payload)
+            refused[m.process] = m.figures.get("claims_rejected", 0)
+    assert wait_done(fleet) == 0, dump_logs(fleet)
+    fleet.stop(["flood"])
+    _complete(summary(run_dir))
+    assert len(refused) == 6 and all(v > 0 for v in refused.values()), refused
+
+
+# --- two hosts -------------------------------------------------------------------
+
+def _can_netns() -> bool:
+    if os.geteuid() != 0:
+        return False
+    name = f"swt{os.getpid()}"
+    ok = subprocess.run(["ip", "netns", "add", name], capture_output=True, check=False).returncode == 0
+    if ok:
+        subprocess.run(["ip", "netns", "del", name], capture_output=True, check=False)
+    return ok
+
+
+def test_two_hosts_each_with_its_router_and_half_the_agents(fleet, tmp_path):
+    port = free_port()
+    ns: list[str] = []
+    creds = tmp_path / "credentials.txt"
+    creds.write_text(secure.make_credentials(6))
+    try:
+        if _can_netns():
+            tag = f"{os.getpid() % 10000}"
+            ns = [f"swA{tag}", f"swB{tag}"]
+            a_ip, b_ip = "10.231.7.1", "10.231.7.2"
+            sh = [
+                ["ip", "netns", "add", ns[0]], ["ip", "netns", "add", ns[1]],
+                ["ip", "link", "add", f"vA{tag}", "type", "veth", "peer", "name", f"vB{tag}"],
+                ["ip", "link", "set", f"vA{tag}", "netns", ns[0]], ["ip", "link", "set", f"vB{tag}", "netns", ns[1]],
+                ["ip", "-n", ns[0], "addr", "add", f"{a_ip}/24", "dev", f"vA{tag}"],
+                ["ip", "-n", ns[1], "addr", "add", f"{b_ip}/24", "dev", f"vB{tag}"],
+                ["ip", "-n", ns[0], "link", "set", f"vA{tag}", "up"], ["ip", "-n", ns[1], "link", "set", f"vB{tag}", "up"],
+                ["ip", "-n", ns[0], "link", "set", "lo", "up"], ["ip", "-n", ns[1], "link", "set", "lo", "up"],
+            ]
+            for cmd in sh:
+                subprocess.run(cmd, check=True, capture_output=True)
+            prefixes = [("ip", "netns", "exec", ns[0]), ("ip", "netns", "exec", ns[1])]
+            listen_a, listen_b = f"tcp/{a_ip}:{port}", f"tcp/{b_ip}:{port}"
+        else:
+            prefixes = [(), ()]
+            listen_a, listen_b = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{free_port()}"
+        site_a = write_site(tmp_path / "a", listen=listen_a, ids=[0, 1, 2], credentials=creds)
+        site_b = write_site(tmp_path / "b", listen=listen_b, connect=[listen_a], ids=[3, 4, 5], source="none",
+                            credentials=creds)
+        run_a = start_up(fleet, site_a, "up-a", prefixes[0])
+        run_b = start_up(fleet, site_b, "up-b", prefixes[1])
+        assert wait_done(fleet, "up-a", 120) == 0, dump_logs(fleet)
+        down = subprocess.run([*prefixes[1], *swarm_cmd("down", "--run-dir", str(run_b))], capture_output=True,
+                              text=True, timeout=60, check=False)
+        assert down.returncode == 0, down.stderr
+        assert wait_done(fleet, "up-b", 30) == 0
+        s_ = summary(run_a)
+        _complete(s_)
+        assert s_["lost_agents"] == []
+        print(f"\ntwo hosts ({'namespaces' if ns else 'loopback'}): all reached by {s_['time_to_all_reached_s']} s "
+              f"simulated, {s_['wall_time_s']} s wall, seed {SEED}")
+    finally:
+        fleet.stop()
+        for n in ns:
+            subprocess.run(["ip", "netns", "del", n], capture_output=True, check=False)
