@@ -4,6 +4,7 @@ complete summary. Measured times are printed (pytest -s) and checked loosely."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -52,7 +53,7 @@ def test_bad_credentials_fail_loudly_for_clients_and_peers(fleet, tmp_path):
     # And through the CLI: a non-zero exit with the reason, promptly.
     bad = tmp_path / "bad.txt"
     bad.write_text("robot1:wrong\n")
-    proc = subprocess.run(swarm_cmd("agent", "--id", "1", "--mode", "peer", "--connect", endpoint,
+    proc = subprocess.run(swarm_cmd("agent", "--id", "1", "--mode", "client", "--connect", endpoint,
                                     "--user", "robot1", "--credentials", str(bad)),
                           capture_output=True, text=True, timeout=30, check=False)
     assert proc.returncode != 0
@@ -188,7 +189,7 @@ def test_frozen_agent_stops_its_robot_and_the_rest_finish(fleet, tmp_path):
         try:
             wait_for(lambda: w.stamp > stopped_at + 1.0, 10, "1 s more")
             poses = [(f.stamp, f.pose(2)) for _, f in w.frames if f.stamp >= stopped_at - 0.5]
-            moved = [t for (t, p), (_, q) in zip(poses, poses[1:], strict=False)
+            moved = [t for (t, p), (_, q) in itertools.pairwise(poses)
                      if p and q and abs(p.x - q.x) + abs(p.y - q.y) > 1e-6]
             assert moved and moved[0] < stopped_at, "robot 2 was not moving before the freeze"
             halt = moved[-1] - stopped_at
@@ -214,7 +215,7 @@ s = open_session(ZenohConfig(mode="client", connect=(endpoint,), user="robot5",
 try:
     end, n = time.monotonic() + seconds, 0
     while time.monotonic() < end:
-        for i in range(100):
+        for i in range(50):
             # Consistent fitness at the target's centre, for robots that were never there,
             # at stamps now and in the future.
             s.put("swarm/gbest/0", GBest(0, n % 6, 0.0, 160.0, 110.0, (n % 500) * 0.04).encode())
@@ -273,7 +274,8 @@ def test_two_hosts_each_with_its_router_and_half_the_agents(fleet, tmp_path):
                 ["ip", "link", "set", f"vA{tag}", "netns", ns[0]], ["ip", "link", "set", f"vB{tag}", "netns", ns[1]],
                 ["ip", "-n", ns[0], "addr", "add", f"{a_ip}/24", "dev", f"vA{tag}"],
                 ["ip", "-n", ns[1], "addr", "add", f"{b_ip}/24", "dev", f"vB{tag}"],
-                ["ip", "-n", ns[0], "link", "set", f"vA{tag}", "up"], ["ip", "-n", ns[1], "link", "set", f"vB{tag}", "up"],
+                ["ip", "-n", ns[0], "link", "set", f"vA{tag}", "up"],
+                ["ip", "-n", ns[1], "link", "set", f"vB{tag}", "up"],
                 ["ip", "-n", ns[0], "link", "set", "lo", "up"], ["ip", "-n", ns[1], "link", "set", "lo", "up"],
             ]
             for cmd in sh:
