@@ -44,19 +44,21 @@ class AgentCore:
     def on_gbest(self, msg: GBest) -> None:
         """A claim from the bus: taken only if it beats what we know and the frames
         bear it out (agents.claims); one from a frame we have not seen yet waits for it."""
-        if not self._better(msg, self.gbest.get(msg.target)):
-            return
+        better = self._better(msg, self.gbest.get(msg.target))
         if msg.stamp > self.history.newest:
-            # Bounded, so a flood of claims from the future cannot grow it.
-            self.pending = [*self.pending[-(PENDING_MAX - 1):], msg]
+            if better:  # bounded, so a flood of claims from the future cannot grow it
+                self.pending = [*self.pending[-(PENDING_MAX - 1):], msg]
             return
         reason = check_claim(msg, self.history, self.rules)
         if reason is not None:
             self.claims_rejected += 1
             self.last_rejection = reason
             return
-        self.gbest[msg.target] = msg
+        # Every checked claim is a range at a known spot, worth hearing even when it
+        # does not beat our gBest (the improved controller places targets with them).
         self.heard.append(msg)
+        if better:
+            self.gbest[msg.target] = msg
 
     def adopt(self, claims: list[GBest]) -> None:
         """gBest fetched on joining: too old to check against frames we never saw,

@@ -23,14 +23,13 @@ import numpy as np
 
 from agents import laws
 from agents.config import ControllerConfig
-from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
 from agents.controllers import (
-    ROBOT_LOOKAHEAD,
     STOP,
     Decision,
     Drift,
-    ObstacleMemory,
     Observation,
+    ObstacleMemory,
     free_heading,
     settle,
 )
@@ -43,6 +42,8 @@ MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted
 MAX_RESIDUAL = 1.5  # cm RMS of a trusted fit
 VELOCITY_PRIOR = 0.05  # weight pulling an unobservable velocity to rest
 MAX_LEAD = 6.0  # s, furthest ahead a moving target is led
+SAFE_GAP = ROBOT_DIAMETER + SENSOR_RANGE + 0.5  # cm between centres: the other robot stays out of our sensors
+HORIZON = 1.5  # s ahead that robot courses are checked
 SEARCH_TURN = 0.6  # rad/s, the arc driven while the target cannot be placed yet
 
 
@@ -105,6 +106,23 @@ class TargetFit:
         return np.array([c[0], c[1], 0.0, 0.0])
 
 
+def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple[Vec, Vec]]) -> bool:
+    """Whether driving along `heading` at `speed` brings us nearer than SAFE_GAP to a
+    robot keeping its own velocity within HORIZON: robots on parallel courses do not
+    count, so a stream of robots bound for one target does not push itself apart."""
+    ux, uy = speed * math.cos(heading), speed * math.sin(heading)
+    for (qx, qy), (vx, vy) in movers:
+        rx, ry = qx - p[0], qy - p[1]
+        if rx * rx + ry * ry > (SAFE_GAP + speed * HORIZON * 2) ** 2:
+            continue
+        wx, wy = vx - ux, vy - uy
+        ww = wx * wx + wy * wy
+        t = 0.0 if ww < 1e-9 else min(HORIZON, max(0.0, -(rx * wx + ry * wy) / ww))
+        if math.hypot(rx + wx * t, ry + wy * t) < SAFE_GAP and (t > 0 or rx * wx + ry * wy < 0):
+            return True
+    return False
+
+
 class ImprovedController:
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
@@ -112,7 +130,22 @@ class ImprovedController:
         self.fits: dict[int, TargetFit] = {}
         self.memory = ObstacleMemory(math.inf)  # obstacles do not move; robots are told apart
         self.drift = Drift()
-        self.best: dict[int, float] = {}
+        self.seen: dict[int, tuple[float, Vec]] = {}  # robot -> (stamp, position) last sampling
+
+    def _movers(self, obs: Observation) -> list[tuple[Vec, Vec]]:
+        """(position, velocity) of every robot in sight, velocity from its last two poses."""
+        out = []
+        for r in obs.others:
+            q = (r.x, r.y)
+            before = self.seen.get(r.robot)
+            v = (0.0, 0.0)
+            if before is not None and 0 < r.stamp - before[0] <= 0.5:
+                dt = r.stamp - before[0]
+                v = ((q[0] - before[1][0]) / dt, (q[1] - before[1][1]) / dt)
+            if before is None or r.stamp > before[0]:
+                self.seen[r.robot] = (r.stamp, q)
+            out.append((q, v))
+        return out
 
     def step(self, obs: Observation) -> Decision:
         cfg, pose = self.cfg, obs.pose
@@ -147,16 +180,16 @@ class ImprovedController:
         lead = min(MAX_LEAD, max(0.0, mine.distance - mine.radius) / cfg.v_max)
         aim: Vec = (centre[0] + lead * float(est[2]), centre[1] + lead * float(est[3]))
         heading = laws.bearing(p, aim)
-        robots = [(r.x, r.y) for r in obs.others]
+        movers = self._movers(obs)
 
         def blocked(direction: float) -> bool:
-            return self.memory.blocked(p, direction, cfg.lookahead) or laws.corridor_blocked(
-                p, direction, robots, ROBOT_DIAMETER + 1.0, ROBOT_LOOKAHEAD)
+            return self.memory.blocked(p, direction, cfg.lookahead) or on_collision_course(
+                p, direction, cfg.v_max, movers)
 
         if self.drift.active or self.memory.blocked(p, heading, cfg.lookahead):
             heading = self.drift.heading(heading, laws.distance(p, aim), blocked, now)
         elif blocked(heading):
-            # Give way on the right, as every robot does, so two that meet part alike.
+            # Give way on the right first, as every robot does, so two that meet part alike.
             heading = free_heading(heading, blocked, -1, math.pi / 2) or free_heading(heading, blocked) \
                 or laws.wrap(heading + math.pi)
         left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)

@@ -98,6 +98,11 @@ def parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", type=Path, help="folder for the PNGs (default: beside the recording)")
     pl.add_argument("--scenario", type=Path, help="scenario or site TOML giving the arena's size")
 
+    cm = sub.add_parser("compare", help="paper vs improved controller on the five paper scenarios -> docs/results.md")
+    cm.add_argument("--seeds", type=int, default=20)
+    cm.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    cm.add_argument("--workers", type=int, default=2)
+
     ro = sub.add_parser("router", help="a Zenoh router")
     _zenoh_args(ro, mode="router")
 
@@ -155,6 +160,10 @@ def dispatch(a: argparse.Namespace) -> int:
         return run.main(run.RunConfig(scenario, a.out, a.seed, getattr(a, "clock", None),
                                       getattr(a, "port", None), getattr(a, "record", None),
                                       getattr(a, "per_process", 1), getattr(a, "in_process", False)))
+    if a.command == "compare":
+        from swarm import compare
+
+        return compare.main(compare.CompareConfig(a.seeds, a.out, a.out.parent / "img", a.workers))
     if a.command == "agent":
         from agents import node
         from agents.config import load_agent_config
