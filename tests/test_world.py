@@ -260,8 +260,6 @@ def test_robot_pushed_against_the_corner_of_an_obstacle_ends_at_the_radius_from_
     assert a.collisions.robot_obstacle == 1
 
 
-@pytest.mark.xfail(strict=True, reason="_collide clamps to the walls before the robot-robot pushes, "
-                   "so a robot pushed by another into a wall ends the step partly through it")
 def test_robot_pushed_into_a_wall_by_another_stays_inside():
     # Robot 0 rests against the left wall; robot 1 reverses into it.
     a = arena([(R, 75.0, 0.0), (R + 7.5, 75.0, 0.0)])

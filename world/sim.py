@@ -282,6 +282,9 @@ class Arena:
             s[i, 1] -= uy * push
             s[j, 0] += ux * push
             s[j, 1] += uy * push
+        # A push must not shove a robot through a wall (it was counted on contact already).
+        np.clip(s[:, 0], r, w - r, out=s[:, 0])
+        np.clip(s[:, 1], r, h - r, out=s[:, 1])
 
     def _score(self) -> None:
         for i in range(self.n):
