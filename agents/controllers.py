@@ -75,6 +75,10 @@ class ObstacleMemory:
     """Points where the robot's sensors fired, kept for a while (they may be robots that move on)."""
 
     keep: float  # s
+    # Half-width of the strip checked ahead. The sensors' reach (8.5 cm) keeps a robot
+    # that follows a wall out of its sensors' range; less lets a robot that has sensed
+    # walls all round (a corner) still find a way out.
+    width: float = ROBOT_RADIUS + SENSOR_RANGE  # cm
     points: list[tuple[float, float, float]] = field(default_factory=list)  # x, y, time
 
     def sense(self, pose: Pose, bits: int, now: float, robots: tuple[Pose, ...]) -> None:
@@ -92,10 +96,8 @@ class ObstacleMemory:
     def blocked(self, p: Vec, direction: float, lookahead: float) -> bool:
         """Sect. 3.4's "near an obstacle area": a remembered point lies in the corridor
         the robot's body would sweep over the next `lookahead` cm."""
-        # As wide as the sensors reach, so a robot that follows an obstacle keeps it
-        # out of its sensors' range rather than grazing it and setting off the reflex.
         return laws.corridor_blocked(p, direction, ((x, y) for x, y, _ in self.points),
-                                     ROBOT_RADIUS + SENSOR_RANGE, lookahead)
+                                     self.width, lookahead)
 
 
 def target_of(targets: tuple[Target, ...], p: Vec) -> tuple[Target, float] | None:

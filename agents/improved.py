@@ -34,17 +34,18 @@ from agents.controllers import (
     settle,
 )
 from agents.laws import Vec
-from agents.messages import GBest
+from agents.messages import GBest, Pose
 
 WINDOW = 8.0  # s of ranges kept per target
 DECAY = 3.0  # s, older ranges weigh exp(-age/DECAY): a moving target's past is less sure
 MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted
 MAX_RESIDUAL = 1.5  # cm RMS of a trusted fit
-VELOCITY_PRIOR = 1e-4  # weight pulling an unobservable velocity to rest
+STILL_RESIDUAL = 0.3  # cm RMS: ranges that fit a still target this well are one
 MAX_LEAD = 6.0  # s, furthest ahead a moving target is led
 SAFE_GAP = ROBOT_DIAMETER + SENSOR_RANGE + 0.5  # cm between centres: the other robot stays out of our sensors
 HORIZON = 1.5  # s ahead that robot courses are checked
-SEARCH_TURN = 0.6  # rad/s, the arc driven while the target cannot be placed yet
+SLOT_NEAR = 40.0  # cm from the area's edge where a robot starts picking its own spot in it
+SEARCH_RUN = 3.0  # cm of straight run whose range change gives the target's angle
 
 
 @dataclass
@@ -69,25 +70,18 @@ class TargetFit:
         tau, pts, d = s[:, 0] - now, s[:, 1:3], s[:, 3]
         w = np.exp(np.minimum(tau, 0.0) / DECAY)
         centred = (pts - np.average(pts, axis=0, weights=w)) * np.sqrt(w)[:, None]
-        if np.linalg.svd(centred, compute_uv=False)[-1] / math.sqrt(w.sum()) < MIN_SPREAD:
-            return None  # all ranges along one line: the target could be on either side
-        x = self._start(now, pts, d, w)
-        for _ in range(6):
-            c = x[:2] + tau[:, None] * x[2:]
-            diff = pts - c
-            rng = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-6)
-            u = diff / rng[:, None]
-            r = rng - d
-            jac = np.hstack([-u, -u * tau[:, None]])
-            a = jac.T @ (jac * w[:, None]) + np.diag([1e-6, 1e-6, VELOCITY_PRIOR, VELOCITY_PRIOR]) * w.sum()
-            g = jac.T @ (w * r) + np.array([0.0, 0.0, VELOCITY_PRIOR * x[2], VELOCITY_PRIOR * x[3]]) * w.sum()
-            step = np.linalg.solve(a, -g)
-            x = x + step
-            if float(np.abs(step[:2]).max()) < 1e-3:
-                break
-        c = x[:2] + tau[:, None] * x[2:]
-        resid = np.hypot(*(pts - c).T) - d
-        if math.sqrt(float(np.average(resid**2, weights=w))) > MAX_RESIDUAL:
+        if self.state is None and np.linalg.svd(centred, compute_uv=False)[-1] / math.sqrt(w.sum()) < MIN_SPREAD:
+            # All ranges along one line: the target could be on either side. Once it has
+            # been placed, ranges along a line only refine the fit from the side it is on.
+            return None
+        start = self._start(now, pts, d, w)
+        # A target that stands still is fitted as such: a free velocity would soak up
+        # noise and, led by seconds, swing the aim about. Only when the ranges do not
+        # fit a still target is its velocity estimated.
+        x, rms = _gauss_newton(np.array([start[0], start[1], 0.0, 0.0]), tau, pts, d, w, moving=False)
+        if rms > STILL_RESIDUAL:
+            x, rms = _gauss_newton(start, tau, pts, d, w, moving=True)
+        if rms > MAX_RESIDUAL:
             return None
         self.state, self.at = x, now
         return x
@@ -123,14 +117,75 @@ def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple
     return False
 
 
+def free_spot(centre: Vec, radius: float, p: Vec, others: tuple[Pose, ...]) -> Vec:
+    """The spot inside the area nearest us that keeps clear of every robot we see:
+    robots arriving from one side spread round the area instead of queueing behind
+    those already in it. Each robot picks for itself, from positions all can see."""
+    best: tuple[float, Vec] | None = None
+    for ring in (0.0, 0.25, 0.5, 0.75, 1.0):
+        r = ring * radius
+        n = 1 if ring == 0 else 6 + int(ring * 18)
+        for k in range(n):
+            a = 2 * math.pi * k / n
+            q = (centre[0] + r * math.cos(a), centre[1] + r * math.sin(a))
+            if all(math.hypot(q[0] - o.x, q[1] - o.y) >= SAFE_GAP for o in others):
+                cost = math.hypot(q[0] - p[0], q[1] - p[1])
+                if best is None or cost < best[0]:
+                    best = (cost, q)
+    return centre if best is None else best[1]
+
+
+def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray, w: np.ndarray,
+                  moving: bool) -> tuple[np.ndarray, float]:
+    """Weighted least squares of |p_i - (c + v tau_i)| - d_i over (c, v), or over c
+    alone with v held at zero; returns the fit and its weighted RMS residual (cm)."""
+    x = x.copy()
+    if not moving:
+        x[2:] = 0.0
+    n = 4 if moving else 2
+    for _ in range(8):
+        diff = pts - (x[:2] + tau[:, None] * x[2:])
+        rng = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-6)
+        u = diff / rng[:, None]
+        jac = np.hstack([-u, -u * tau[:, None]])[:, :n]
+        a = jac.T @ (jac * w[:, None]) + np.eye(n) * 1e-6 * w.sum()
+        step = np.linalg.solve(a, -(jac.T @ (w * (rng - d))))
+        x[:n] += step
+        if float(np.abs(step).max()) < 1e-4:
+            break
+    resid = np.hypot(*(pts - (x[:2] + tau[:, None] * x[2:])).T) - d
+    return x, math.sqrt(float(np.average(resid**2, weights=w)))
+
+
 class ImprovedController:
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng  # unused: nothing here is random, but the contract gives one
         self.fits: dict[int, TargetFit] = {}
-        self.memory = ObstacleMemory(math.inf)  # obstacles do not move; robots are told apart
+        # Obstacles do not move (robots are told apart), so points are kept for good and
+        # the strip is narrower than the paper's, or a robot would wall itself in.
+        self.memory = ObstacleMemory(math.inf, ROBOT_RADIUS + SENSOR_RANGE - 1.5)
         self.drift = Drift()
         self.seen: dict[int, tuple[float, Vec]] = {}  # robot -> (stamp, position) last sampling
+
+    def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
+        """Where to go while the ranges cannot place the target yet. Along a straight
+        run, how fast the range shrinks gives the angle between our course and the
+        target's bearing, up to its side: turn by it, to the side that is free. Either
+        way the turn spreads our samples and the fit takes over."""
+        t0, x0, y0, d0 = fit.samples[-1]
+        for t1, x1, y1, d1 in reversed(fit.samples[:-1]):
+            run = math.hypot(x0 - x1, y0 - y1)
+            if run >= SEARCH_RUN:
+                course = math.atan2(y0 - y1, x0 - x1)
+                off = math.acos(max(-1.0, min(1.0, (d1 - d0) / run)))
+                for h in (course + off, course - off):
+                    if not self.memory.blocked(p, h, self.cfg.lookahead):
+                        return laws.wrap(h)
+                return laws.wrap(course + math.pi)
+            if t0 - t1 > 2.0:
+                break
+        return theta
 
     def _movers(self, obs: Observation) -> list[tuple[Vec, Vec]]:
         """(position, velocity) of every robot in sight, velocity from its last two poses."""
@@ -169,9 +224,8 @@ class ImprovedController:
             claim = GBest(mine.target, obs.robot, mine.distance, p[0], p[1], now)
         est = fit.solve(now)
         if est is None:
-            # Cannot place it yet: arc, so our own ranges spread out and fix it.
-            omega = SEARCH_TURN
-            left, right = laws.clamp_wheels(*laws.wheel_speeds(cfg.v_max, omega), cfg.v_max)
+            heading = self._search(fit, p, pose.theta)
+            left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
             return Decision(left, right, mine.target, claim, None)
         centre: Vec = (float(est[0]), float(est[1]))
         if mine.distance <= mine.radius - ROBOT_RADIUS - cfg.park_margin:
@@ -179,6 +233,8 @@ class ImprovedController:
             return Decision(left, right, mine.target, claim, centre)
         lead = min(MAX_LEAD, max(0.0, mine.distance - mine.radius) / cfg.v_max)
         aim: Vec = (centre[0] + lead * float(est[2]), centre[1] + lead * float(est[3]))
+        if mine.distance < mine.radius + SLOT_NEAR:
+            aim = free_spot(aim, mine.radius - ROBOT_RADIUS - cfg.park_margin, p, obs.others)
         heading = laws.bearing(p, aim)
         movers = self._movers(obs)
 
