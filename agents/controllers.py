@@ -23,6 +23,7 @@ from agents.messages import GBest, Pose, Target
 SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
 ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
+HEADING_STEP = math.pi / 16  # rad between the headings tried when the way is blocked
 DRIFT_PROGRESS = 1.0  # cm nearer the target than at the obstacle ends a drift
 DRIFT_GIVE_UP = 20.0  # s of drifting before trying afresh
 
@@ -209,6 +210,9 @@ class Drift:
         if not blocked(toward):
             return toward
         found = free_heading(toward, blocked, self.side)
+        if found is None and self.side != 0:  # that side is closed (a corner): try the other
+            self.side = -self.side
+            found = free_heading(toward, blocked, self.side)
         if found is None:
             self.side = 0
             return laws.wrap(toward + math.pi)
@@ -219,11 +223,11 @@ class Drift:
 
 def free_heading(heading: float, blocked: Callable[[float], bool], side: int = 0,
                  span: float = math.pi) -> float | None:
-    """The unblocked direction nearest the wanted one, in 22.5 deg steps up to `span`
+    """The unblocked direction nearest the wanted one, in 11.25 deg steps up to `span`
     either way; only to one `side` (+1 left, -1 right) when given. None if all blocked."""
-    for k in range(1, int(span / (math.pi / 8)) + 1):
+    for k in range(1, int(span / HEADING_STEP + 1e-9) + 1):
         for sign in ((1, -1) if side == 0 else (side,)):
-            h = heading + sign * k * math.pi / 8
+            h = heading + sign * k * HEADING_STEP
             if not blocked(h):
                 return laws.wrap(h)
     return None

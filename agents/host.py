@@ -23,6 +23,7 @@ from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
 from agents.messages import Frame, GBest, SensorReport, Stats
+from agents.node import decode_claim
 from agents.sharing import Edge
 
 log = logging.getLogger(__name__)
@@ -142,11 +143,7 @@ class AgentHost:
                     self.agents[robot].core.on_sensors(report)
 
     def _decode_gbest(self, key: str, payload: bytes) -> GBest | None:
-        msg = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
-        if msg is not None and keys.gbest_key(msg.target) != key:
-            self.drops.add(key, f"claim for target {msg.target} on the wrong key")
-            return None
-        return msg
+        return decode_claim(self.drops, key, payload, self.cfg.limits)
 
     def _put_stats(self, s: zenoh.Session) -> None:
         for robot, a in self.agents.items():
@@ -165,7 +162,8 @@ class AgentHost:
         self._gbest_replies = {keys.gbest_key(t): g.encode() for t, g in best.items()}
 
     def _answer_stats(self, a: Hosted) -> Callable[[zenoh.Query], None]:
-        return lambda q: q.reply(q.key_expr, self._stats(a).encode())
+        # On its own key: access control refuses replies on the query's wildcard.
+        return lambda q: q.reply(keys.stats_key(keys.ROLE_AGENT, a.cfg.robot), self._stats(a).encode())
 
     def _answer_gbest(self, query: zenoh.Query) -> None:
         for key, payload in self._gbest_replies.items():

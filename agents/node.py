@@ -18,10 +18,19 @@ from agents.agent import AgentCore
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
-from agents.messages import Frame, GBest, SensorReport, Stats
+from agents.messages import Frame, GBest, Limits, SensorReport, Stats
 from agents.sharing import Edge
 
 log = logging.getLogger(__name__)
+
+
+def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBest | None:
+    """A gBest claim from the bus, or None (counted) if bad or on another target's key."""
+    msg = drops.decode(key, payload, GBest.decode, limits)
+    if msg is not None and keys.gbest_key(msg.target) != key:
+        drops.add(key, f"claim for target {msg.target} on the wrong key")
+        return None
+    return msg
 
 
 class AgentNode:
@@ -108,11 +117,7 @@ class AgentNode:
                 q.undeclare()
 
     def _decode_gbest(self, key: str, payload: bytes) -> GBest | None:
-        msg = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
-        if msg is not None and keys.gbest_key(msg.target) != key:
-            self.drops.add(key, f"claim for target {msg.target} on the wrong key")
-            return None
-        return msg
+        return decode_claim(self.drops, key, payload, self.cfg.limits)
 
     def _on_gbest(self, key: str, payload: bytes) -> None:
         msg = self._decode_gbest(key, payload)
