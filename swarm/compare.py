@@ -140,6 +140,15 @@ Trials that did not finish within the time limit:
 
 {failed}
 
+How to read it: both controllers use the paper's parameters, sensors and speed
+limit. The improved one knows less (distances, not target positions) and uses
+it better: it places targets from ranges, leads the moving target, gives way
+to robots before their sensors fire and picks a free spot in the area. The
+straight-line bound ignores obstacles and other robots, so the ratio to it is
+largest with obstacles. Our reading of the paper's controller already runs
+several times faster than the paper's reported times: those were real P-2
+robots with camera and radio latency, ours a simulation of them.
+
 Pictures of seed 1 of each: `docs/img/<scenario>-<controller>/trajectories.png`
 and `snapshots.png`. What each controller knows and does: docs/algorithm.md.
 """
