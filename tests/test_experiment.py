@@ -104,10 +104,15 @@ sharing.topology = ["global", "ring"]
 """
 
 
-def _sweep(tmp: Path, seeds: int, limit: float) -> Path:
+def _sweep(tmp: Path, seeds: int, limit: float, scenario: Path = SCENARIOS / "paper-1-one-target.toml") -> Path:
     p = tmp / "sweep.toml"
-    p.write_text(SWEEP.format(sc=SCENARIOS / "paper-1-one-target.toml", seeds=seeds, limit=limit))
+    p.write_text(SWEEP.format(sc=scenario, seeds=seeds, limit=limit))
     return p
+
+
+# Its target is too small for all to reach, so every trial runs its full time limit and the
+# sweep is still going when the test interrupts it, however fast the controllers get.
+SLOW = SCENARIOS.parent / "bench" / "scenarios" / "swarm-6.toml"
 
 
 def _rows(out: Path) -> list[dict]:
@@ -133,7 +138,7 @@ def test_small_sweep_in_both_modes_gives_the_same_results(tmp_path):
 
 
 def test_interrupted_sweep_resumes_without_losing_or_redoing_trials(tmp_path):
-    sweep, out = _sweep(tmp_path, 4, 40.0), tmp_path / "out"
+    sweep, out = _sweep(tmp_path, 4, 40.0, SLOW), tmp_path / "out"
     proc = subprocess.Popen(swarm_cmd("experiment", str(sweep), "--out", str(out), "--jobs", "1"),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
