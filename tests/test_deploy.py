@@ -72,7 +72,9 @@ def test_robot_credentials_publish_only_that_robots_keys(fleet, tmp_path):
         _sub = world.declare_subscriber("swarm/**", lambda s: got.append(str(s.key_expr)))
         tokens: list[str] = []
         _live = world.liveliness().declare_subscriber(keys.ALIVE_ALL, lambda s: tokens.append(str(s.key_expr)))
-        time.sleep(0.3)  # let the subscription reach the router; nothing to wait on yet
+        # The world's subscription must reach the router before the test puts anything.
+        wait_for(lambda: r1.put(keys.cmd_key(1), b"") or got, 10, "the world's subscription")
+        got.clear()
         cmd = WheelCommand(1, 1, 0.0, 0.0).encode()
         r1.put(keys.cmd_key(2), cmd)  # someone else's robot: refused
         r1.put(keys.stats_key(keys.ROLE_AGENT, 2), cmd)
@@ -83,7 +85,7 @@ def test_robot_credentials_publish_only_that_robots_keys(fleet, tmp_path):
         r1.put(keys.gbest_key(0), GBest(0, 1, 1.0, 1.0, 1.0, 0.0).encode())
         wait_for(lambda: keys.cmd_key(1) in got and keys.gbest_key(0) in got, 5, "robot 1's own puts")
         wait_for(lambda: keys.alive_key(keys.ROLE_AGENT, 1) in tokens, 5, "robot 1's token")
-        time.sleep(0.2)  # the refused puts were sent first; give them as long as the accepted ones had
+        time.sleep(0.2)  # an absence can only be checked over a window: the refused puts went first
         assert set(got) == {keys.cmd_key(1), keys.gbest_key(0)}, got
         assert tokens == [keys.alive_key(keys.ROLE_AGENT, 1)], tokens
         ok.undeclare()

@@ -7,7 +7,6 @@ import csv
 import json
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -76,12 +75,14 @@ def test_record_then_replay_gives_the_same_poses(tmp_path, fleet, router):
     _, original = _run(tmp_path, "rec", "--in-process")
     again = tmp_path / "again.mcap"
     with session_for(ZenohConfig(mode="client", connect=(router,))) as s, recording(s, again) as log:
-        time.sleep(0.3)  # the subscription has to reach the router before the replay starts
+        # The recorder's subscription must reach the router before the replay starts.
+        wait_for(lambda: s.put("swarm/probe", b"") or log.count > 0, 10, "the recorder's subscription")
+        probes = log.count
         fleet.start("replay", swarm_cmd("replay", str(tmp_path / "rec.mcap"), "--speed", "20",
                                         *client_args(router)))
         fleet.children["replay"].proc.wait(timeout=60)
         assert fleet.children["replay"].proc.returncode == 0
-        wait_for(lambda: log.count >= 500 * 6 * 2 + 500, 10, "every replayed message")
+        wait_for(lambda: log.count >= probes + 500 * 6 * 2 + 500, 10, "every replayed message")
     got = frames(again)
     assert [f.seq for f in got] == list(range(500))
     assert np.array_equal(pose_track(got)[1], original)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import threading
 
 import zenoh
-from trackerkit import arena, arena_file, calibration_file, wait_for, write_video
+from swarmkit import wait_for
+from trackerkit import arena, arena_file, calibration_file, write_video
 
 from agents import keys
 from agents.messages import Frame, WheelCommand
