@@ -85,4 +85,5 @@ RESTART_BACKOFF_FIRST: Final = 0.2  # s wall, delay before restarting a process 
 RESTART_BACKOFF_MAX: Final = 10.0  # s wall, the delay doubles per quick death up to this
 RESTART_STEADY_AFTER: Final = 10.0  # s wall, a process that lived this long restarts quickly again
 ROUTER_OUTAGE_WAIT: Final = 30.0  # s wall, how long the world holds the run for a lost router
+LOSS_CONFIRM: Final = 0.1  # s wall a vanished token waits to tell an agent's death from a router's
 REJOIN_WAIT: Final = 5.0  # s wall, after the router returns, for the agents it had to come back

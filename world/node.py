@@ -24,7 +24,7 @@ import zenoh
 from agents import keys
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
-from agents.const import READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
+from agents.const import LOSS_CONFIRM, READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
 from world.plot import write_run
 from world.scenario import Scenario
@@ -67,6 +67,7 @@ class WorldNode:
         # Agents whose tokens vanished while we had no router: an outage, not deaths
         # (every token looks deleted when the router dies, PLATFORM.md).
         self.unheard: set[int] = set()
+        self.suspects: dict[int, float] = {}  # robot -> wall time its token vanished while linked
         self.outages: list[dict[str, float]] = []
         self.resumed_at: list[float] = []
         self.session: zenoh.Session | None = None
@@ -88,13 +89,15 @@ class WorldNode:
                 self.alive.add(robot)
                 self.ever_alive.add(robot)
                 self.unheard.discard(robot)
+                self.suspects.pop(robot, None)
             elif robot in self.alive and not self._linked():
                 self.alive.discard(robot)
                 self.unheard.add(robot)
             elif robot in self.alive:
+                # Its robot stops now; whether the agent died or the router did is known
+                # only once the link's fate has reached us too (see _confirm_losses).
                 self.alive.discard(robot)
-                self.lost.append(robot)
-                log.warning("agent %d lost at t=%.2f s; its robot stops", robot, self.arena.t)
+                self.suspects[robot] = time.monotonic()
             return True
         cmd = self.drops.decode(key, payload, WheelCommand.decode, self.cfg.scenario.limits)
         if cmd is not None:
@@ -135,6 +138,7 @@ class WorldNode:
             last_progress = 0.0
             tick = wall0
             while not stop and arena.t < sc.time_limit - 1e-9 and not self._done():
+                self._confirm_losses()
                 if not self._linked():
                     self._wait_for_router(inbox, stop)
                     tick = time.monotonic()
@@ -161,6 +165,7 @@ class WorldNode:
                 if cfg.progress and time.monotonic() - last_progress > 1.0:
                     last_progress = time.monotonic()
                     self._progress()
+            self._confirm_losses(final=True)
             wall = time.monotonic() - wall0
             if cfg.progress:
                 self._progress(final=True)
@@ -181,6 +186,21 @@ class WorldNode:
             return True
         info = self.session.info
         return bool(list(info.routers_zid())) or (self.cfg.zenoh.mode == "peer" and bool(list(info.peers_zid())))
+
+    def _confirm_losses(self, final: bool = False) -> None:
+        """A token that vanished while the router link still looked up is a lost agent
+        once LOSS_CONFIRM has passed with the link up; if the link went meanwhile, it was
+        the router dying (every token vanishes then) and the agent may come back."""
+        now = time.monotonic()
+        for robot, at in list(self.suspects.items()):
+            if not self._linked():
+                self.unheard.add(robot)
+            elif final or now - at >= LOSS_CONFIRM:
+                self.lost.append(robot)
+                log.warning("agent %d lost at t=%.2f s; its robot stops", robot, self.arena.t)
+            else:
+                continue
+            del self.suspects[robot]
 
     def _wait_for_router(self, inbox: Inbox, stop: Stop) -> None:
         """Hold the run while the router is away, then give the agents it hid a moment
