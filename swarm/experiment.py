@@ -230,7 +230,16 @@ def plots(sw: Sweep, out: Path, cells: dict[str, list[dict[str, Any]]]) -> list[
     return made
 
 
+def _interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(sw: Sweep, out: Path, jobs: int | None) -> int:
+    # Installed explicitly: a process started in the background by a shell without job
+    # control inherits SIGINT ignored, and Ctrl-C or a supervisor's SIGTERM must still
+    # stop the sweep cleanly, keeping every finished trial.
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         rows = run_sweep(sw, out, jobs)
     except KeyboardInterrupt:

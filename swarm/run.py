@@ -8,6 +8,7 @@ that ends the run with an error naming it.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from contextlib import ExitStack
@@ -107,6 +108,10 @@ def describe(summary: dict[str, Any], out: Path) -> str:
 
 
 def main(cfg: RunConfig) -> int:
+    # SIGTERM (and a SIGINT a background shell left ignored) must unwind through the
+    # Fleet, which stops every child: they run in process groups of their own.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         summary = run(cfg)
     except RunFailed as exc:
