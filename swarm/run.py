@@ -102,7 +102,7 @@ def describe(summary: dict[str, Any], out: Path) -> str:
         f"robot-obstacle {coll['robot_obstacle']}",
         f"  {summary['sim_time_s']:.1f} s simulated in {summary['wall_time_s']:.1f} s wall "
         f"({summary['steps']} steps), dropped messages {summary['dropped_total']}",
-        f"  wrote {out / 'summary.json'} and {out / 'trajectories.png'}",
+        f"  wrote {out / 'summary.json'}, {out / 'trajectories.png'} and {out / 'snapshots.png'}",
     ]
     return "\n".join(lines)
 
