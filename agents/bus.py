@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 import zenoh
 
@@ -53,10 +53,6 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
 
 def open_session(cfg: ZenohConfig) -> zenoh.Session:
     return zenoh.open(zenoh_config(cfg))
-
-
-class Decodable(Protocol):
-    KIND: Any
 
 
 M = TypeVar("M")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 from agents import const
 from agents.messages import Limits
@@ -204,9 +204,6 @@ class AgentConfig:
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     lockstep: bool = True
     sharing: SharingConfig = field(default_factory=SharingConfig)
-
-
-T = TypeVar("T")
 
 
 def arena_limits(t: Table) -> Limits:

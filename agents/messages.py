@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import msgpack
 
@@ -99,9 +99,6 @@ def _field(obj: dict[str, Any], name: str) -> Any:
 
 def _pack(obj: dict[str, Any]) -> bytes:
     return msgpack.packb({"v": SCHEMA_VERSION, **obj}, use_bin_type=True)
-
-
-M = TypeVar("M")
 
 
 @dataclass(frozen=True)
