@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 
 import pytest
 import zenoh
@@ -97,12 +98,19 @@ def _agent_pid(run_dir, robot: int) -> int:
     return int(st["processes"][f"agent/{robot}"]["pid"])
 
 
-def test_up_restarts_a_killed_agent_which_rejoins_with_the_gbest(fleet, tmp_path):
+@contextmanager
+def _running_site(fleet, tmp_path):
+    """`swarm up` of a fresh site 4 s into its run: (run dir, frame watch, operator session)."""
     site = write_site(tmp_path)
     run_dir = start_up(fleet, site)
     with session_for(operator(site)) as s:
         w = Watch(s)
         wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+        yield run_dir, w, s
+
+
+def test_up_restarts_a_killed_agent_which_rejoins_with_the_gbest(fleet, tmp_path):
+    with _running_site(fleet, tmp_path) as (run_dir, w, s):
         key = keys.alive_key(keys.ROLE_AGENT, 2)
         old = _agent_pid(run_dir, 2)
         t0 = time.monotonic()
@@ -137,11 +145,7 @@ def test_up_restarts_a_killed_agent_which_rejoins_with_the_gbest(fleet, tmp_path
 
 
 def test_router_killed_and_restarted_mid_run(fleet, tmp_path):
-    site = write_site(tmp_path)
-    run_dir = start_up(fleet, site)
-    with session_for(operator(site)) as s:
-        w = Watch(s)
-        wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+    with _running_site(fleet, tmp_path) as (run_dir, w, _s):
         st = state(run_dir)
         assert st
         t0 = time.monotonic()
@@ -158,11 +162,7 @@ def test_router_killed_and_restarted_mid_run(fleet, tmp_path):
 
 
 def test_pose_source_restarted_mid_run(fleet, tmp_path):
-    site = write_site(tmp_path)
-    run_dir = start_up(fleet, site)
-    with session_for(operator(site)) as s:
-        w = Watch(s)
-        wait_for(lambda: w.stamp > 4.0, 60, "4 s simulated")
+    with _running_site(fleet, tmp_path) as (run_dir, w, _s):
         st = state(run_dir)
         assert st
         t0 = time.monotonic()

@@ -8,7 +8,7 @@ import ctypes
 import random
 
 import pytest
-from conftest import RX_KINDS, Build, api2_frame, parse_status, rx_frame, split_frames
+from fwkit import RX_KINDS, Build, api2_frame, parse_status, rx_frame, split_frames
 
 from agents import const
 from gateway import payload as pl

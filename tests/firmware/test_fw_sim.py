@@ -5,12 +5,10 @@ from __future__ import annotations
 import os
 import random
 import select
-import termios
 import time
-import tty
 
 import pytest
-from conftest import RX_KINDS, Build, Motors, Sim, api2_frame, parse_status, rx_frame, split_frames
+from fwkit import RX_KINDS, Build, Motors, Sim, api2_frame, parse_status, rx_frame, split_frames
 
 from agents import const
 from gateway import payload as pl
@@ -169,11 +167,7 @@ def test_pty_mode_real_time(build: Build):
     s = Sim(build.robotsim, build.elf, "--pty")
     fd = -1
     try:
-        line = s.readline().split()
-        assert line[0] == "pty"
-        fd = os.open(line[1], os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
-        termios.tcflush(fd, termios.TCIOFLUSH)
+        fd = s.open_pty()
         os.write(fd, cmd(0x4242, 47, -94))
         deadline = time.monotonic() + 5.0
         m = s.motors()

@@ -5,14 +5,12 @@ sensor pin -> firmware -> frame -> gateway -> sensor key on Zenoh."""
 from __future__ import annotations
 
 import os
-import termios
-import tty
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import zenoh
-from conftest import Publisher, Seen, address, fw, robots_toml, start_gateway
+from gwkit import Publisher, Seen, address, fw, robots_toml, start_gateway
 from swarmkit import dump_logs, wait_for
 from xbee_sim import SimXBee
 
@@ -38,11 +36,7 @@ def robot0(fw_build: tuple[Path, Path], sim_xbee: SimXBee) -> Iterator[fw.Sim]:
     s = fw.Sim(robotsim, elf, "--pty")
     fd = -1
     try:
-        line = s.readline().split()
-        assert line[0] == "pty"
-        fd = os.open(line[1], os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
-        termios.tcflush(fd, termios.TCIOFLUSH)
+        fd = s.open_pty()
         sim_xbee.add_robot(address(0), fd)
         yield s
     finally:

@@ -6,7 +6,7 @@ import random
 from pathlib import Path
 
 import zenoh
-from conftest import Publisher, Seen, address, robots_toml, start_gateway
+from gwkit import Publisher, Seen, address, robots_toml, start_gateway
 from swarmkit import dump_logs, wait_for
 from xbee_sim import SimXBee
 
