@@ -35,6 +35,7 @@ class AgentCore:
         self.stale_frames = 0
         self.centres: dict[int, laws.Vec] = {}
         self.heard: list[GBest] = []  # claims taken since the last frame, for the controller
+        self.hears_all = self.controller.HEARS_ALL_CLAIMS
         self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
         self.history = PoseHistory(cfg.limits.robots, self.rules)
         self.pending: list[GBest] = []  # claims stamped after the newest frame we have
@@ -45,6 +46,8 @@ class AgentCore:
         """A claim from the bus: taken only if it beats what we know and the frames
         bear it out (agents.claims); one from a frame we have not seen yet waits for it."""
         better = self._better(msg, self.gbest.get(msg.target))
+        if not better and not self.hears_all:
+            return  # nothing to gain from checking it: a flood costs only the comparison
         if msg.stamp > self.history.newest:
             if better:  # bounded, so a flood of claims from the future cannot grow it
                 self.pending = [*self.pending[-(PENDING_MAX - 1):], msg]
@@ -55,8 +58,9 @@ class AgentCore:
             self.last_rejection = reason
             return
         # Every checked claim is a range at a known spot, worth hearing even when it
-        # does not beat our gBest (the improved controller places targets with them).
-        self.heard.append(msg)
+        # does not beat our gBest, for a controller that places targets with them.
+        if self.hears_all:
+            self.heard.append(msg)
         if better:
             self.gbest[msg.target] = msg
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -65,6 +65,10 @@ class Decision:
 
 
 class Controller(Protocol):
+    # Whether `Observation.heard` should carry every checked claim; when False the agent
+    # checks only claims that beat its gBest, which keeps a flood of claims cheap.
+    HEARS_ALL_CLAIMS: ClassVar[bool]
+
     def step(self, obs: Observation) -> Decision: ...
 
 
@@ -119,6 +123,8 @@ class PaperController:
     next sampling starts from; when the reference leads near a sensed obstacle,
     draw rand(*) again; steer to the reference at full speed.
     """
+
+    HEARS_ALL_CLAIMS: ClassVar[bool] = False
 
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -158,6 +159,8 @@ def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray
 
 
 class ImprovedController:
+    HEARS_ALL_CLAIMS: ClassVar[bool] = True  # every checked claim is a range sample for the target fit
+
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng  # unused: nothing here is random, but the contract gives one
