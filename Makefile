@@ -36,8 +36,10 @@ test: venv toolchain
 	$(PY) -m mypy
 	$(PY) -m pytest
 
+# Benchmarks are run by hand on an idle machine (docs/benchmarks.md says which
+# command gives each table); this lists them rather than running all for an hour.
 bench: venv
-	$(PY) bench/run.py
+	@for f in bench/*.py; do sed -n 3p $$f | sed 's/^ *//'; done
 
 clean:
 	rm -rf .venv demo-out
