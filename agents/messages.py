@@ -1,9 +1,11 @@
 """Wire types, defined once: frozen dataclasses with msgpack encode/decode.
 
 Every message is a msgpack map carrying the schema version under "v".
-`decode` checks structure, types and finiteness and, given `Limits`, that
-robot ids are known and positions lie in the arena. Anything else raises
-`BadMessage` with a reason; callers count and drop it (see `agents.bus`).
+`decode` checks structure, types and finiteness, and bounds every number by
+what any run allows (stamps and sequence numbers, `STAMP_MAX`, `SEQ_MAX`);
+given `Limits`, also that robot ids are known, positions lie in the arena,
+fitness within its diagonal and wheel speeds within v_max. Anything else
+raises `BadMessage` with a reason; callers count and drop it (see `agents.bus`).
 """
 
 from __future__ import annotations
@@ -14,8 +16,18 @@ from typing import Any, ClassVar
 
 import msgpack
 
+from agents import const
+
 SCHEMA_VERSION = 1
 SENSOR_BITS_MAX = 0b111
+# Stamps are seconds of simulated or wall time: never negative, and 2**32 s (year
+# 2106 as Unix time) is past any run. Beyond them a value can only be forged or
+# corrupt, and would overflow the sums and differences readers make of it.
+STAMP_MAX = float(2**32)  # s
+SEQ_MAX = 2**53  # exact as a float; at 25 Hz, millions of years of frames
+FIGURE_MAX = 1e15  # a stats figure (counts, seconds) beyond this is not a measurement
+THETA_MAX = 64 * math.pi  # rad; headings are wrapped, this leaves room for a source that does not
+STATS_ENTRIES_MAX = 256  # keys per stats map: a process has a few dozen
 
 
 class BadMessage(ValueError):
@@ -31,7 +43,13 @@ class Limits:
     robots: int
     targets: int = 64
     # Poses may sit a little outside the walls (tracker noise); beyond this they are wrong.
-    margin: float = 10.0
+    margin: float = 10.0  # cm
+    v_max: float = const.V_MAX  # cm/s, no wheel command is faster (agents clamp to it)
+
+    @property
+    def diagonal(self) -> float:
+        """cm, the longest distance between two points a message may name: bounds fitness."""
+        return math.hypot(self.width + 2 * self.margin, self.height + 2 * self.margin)
 
     def check_robot(self, robot: int) -> None:
         if not 0 <= robot < self.robots:
@@ -47,13 +65,23 @@ class Limits:
             raise BadMessage(f"position ({x:.1f}, {y:.1f}) outside the arena")
 
 
-def _num(v: Any, name: str) -> float:
+def _num(v: Any, name: str, lo: float = -math.inf, hi: float = math.inf) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise BadMessage(f"{name} is {type(v).__name__}, not a number")
-    f = float(v)
+    f = float(v)  # msgpack integers are at most 64 bits: always a float
     if not math.isfinite(f):
         raise BadMessage(f"{name} is not finite")
+    if not lo <= f <= hi:
+        raise BadMessage(f"{name} = {f:.6g} outside [{lo:.6g}, {hi:.6g}]")
     return f
+
+
+def _stamp(v: Any, name: str = "stamp") -> float:
+    return _num(v, name, 0.0, STAMP_MAX)
+
+
+def _seq(v: Any) -> int:
+    return _int(v, "seq", 0, SEQ_MAX)
 
 
 def _int(v: Any, name: str, lo: int = 0, hi: int = 2**63 - 1) -> int:
@@ -117,8 +145,7 @@ class Pose:
     @classmethod
     def from_row(cls, row: Any, limits: Limits | None) -> Pose:
         r = _list(row, "pose", 5)
-        p = cls(_int(r[0], "robot"), _num(r[1], "x"), _num(r[2], "y"), _num(r[3], "theta"),
-                _num(r[4], "stamp"))
+        p = cls(_int(r[0], "robot"), _num(r[1], "x"), _num(r[2], "y"), _num(r[3], "theta", -THETA_MAX, THETA_MAX), _stamp(r[4]))
         if limits:
             limits.check_robot(p.robot)
             limits.check_xy(p.x, p.y)
@@ -144,6 +171,8 @@ class Target:
         if t.radius <= 0:
             raise BadMessage(f"target radius {t.radius} is not positive")
         if limits:
+            if t.radius > limits.diagonal:
+                raise BadMessage(f"target radius {t.radius:.6g} beyond the arena's diagonal")
             limits.check_target(t.target)
             limits.check_xy(t.x, t.y)
         return t
@@ -175,7 +204,10 @@ class Frame:
         targets = tuple(Target.from_row(r, limits) for r in _list(_field(o, "targets"), "targets"))
         if len({p.robot for p in poses}) != len(poses):
             raise BadMessage("a robot appears twice in one frame")
-        return cls(_int(_field(o, "seq"), "seq"), _num(_field(o, "stamp"), "stamp"), poses, targets)
+        m = cls(_seq(_field(o, "seq")), _stamp(_field(o, "stamp")), poses, targets)
+        if any(p.stamp > m.stamp for p in poses):
+            raise BadMessage("a pose is stamped after its frame")
+        return m
 
     def pose(self, robot: int) -> Pose | None:
         for p in self.poses:
@@ -204,8 +236,7 @@ class SensorReport:
     def decode(cls, data: bytes, limits: Limits | None = None) -> SensorReport:
         o = _unpack(data, cls.KIND)
         m = cls(_int(_field(o, "robot"), "robot"), _int(_field(o, "bits"), "bits", 0, SENSOR_BITS_MAX),
-                _bool(_field(o, "reflex"), "reflex"), _int(_field(o, "seq"), "seq"),
-                _num(_field(o, "stamp"), "stamp"))
+                _bool(_field(o, "reflex"), "reflex"), _seq(_field(o, "seq")), _stamp(_field(o, "stamp")))
         if limits:
             limits.check_robot(m.robot)
         return m
@@ -229,10 +260,11 @@ class WheelCommand:
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> WheelCommand:
         o = _unpack(data, cls.KIND)
-        m = cls(_int(_field(o, "robot"), "robot"), _int(_field(o, "seq"), "seq"),
+        m = cls(_int(_field(o, "robot"), "robot"), _seq(_field(o, "seq")),
                 _num(_field(o, "left"), "left"), _num(_field(o, "right"), "right"))
-        if abs(m.left) > cls.LIMIT or abs(m.right) > cls.LIMIT:
-            raise BadMessage(f"wheel speed ({m.left}, {m.right}) beyond {cls.LIMIT} cm/s")
+        top = cls.LIMIT if limits is None else limits.v_max * (1 + 1e-9)  # rounding in the clamp
+        if abs(m.left) > top or abs(m.right) > top:
+            raise BadMessage(f"wheel speed ({m.left}, {m.right}) beyond {top:.6g} cm/s")
         if limits:
             limits.check_robot(m.robot)
         return m
@@ -260,10 +292,12 @@ class GBest:
         o = _unpack(data, cls.KIND)
         m = cls(_int(_field(o, "target"), "target"), _int(_field(o, "robot"), "robot"),
                 _num(_field(o, "fitness"), "fitness"), _num(_field(o, "x"), "x"),
-                _num(_field(o, "y"), "y"), _num(_field(o, "stamp"), "stamp"))
+                _num(_field(o, "y"), "y"), _stamp(_field(o, "stamp")))
         if m.fitness < 0:
             raise BadMessage(f"fitness {m.fitness} is negative")
         if limits:
+            if m.fitness > limits.diagonal:
+                raise BadMessage(f"fitness {m.fitness:.6g} beyond the arena's diagonal {limits.diagonal:.1f} cm")
             limits.check_robot(m.robot)
             limits.check_target(m.target)
             limits.check_xy(m.x, m.y)
@@ -297,5 +331,7 @@ class Stats:
         dropped, figures = _field(o, "dropped"), _field(o, "figures")
         if not isinstance(dropped, dict) or not isinstance(figures, dict):
             raise BadMessage("dropped and figures must be maps")
-        return cls(process, {str(k): _int(v, f"dropped[{k}]") for k, v in dropped.items()},
-                   {str(k): _num(v, f"figures[{k}]") for k, v in figures.items()})
+        if len(dropped) > STATS_ENTRIES_MAX or len(figures) > STATS_ENTRIES_MAX:
+            raise BadMessage(f"more than {STATS_ENTRIES_MAX} entries in a stats map")
+        return cls(process, {str(k): _int(v, f"dropped[{k}]", 0, SEQ_MAX) for k, v in dropped.items()},
+                   {str(k): _num(v, f"figures[{k}]", -FIGURE_MAX, FIGURE_MAX) for k, v in figures.items()})

@@ -104,3 +104,41 @@ def test_bad_gbest_and_sensors():
 def test_gbest_ties_go_to_the_lower_robot_id():
     a, b = GBest(0, 1, 5.0, 0, 0, 0), GBest(0, 2, 5.0, 0, 0, 0)
     assert a.beats(b) and not b.beats(a) and a.beats(None)
+
+
+# Values a fuzzer found that decoded as valid messages (issue 14, item 9): every one is a drop.
+HUGE_STAMP, HUGE_SEQ = 9.2e18, 2**63 - 1
+GOOD_POSE = [0, 10.0, 20.0, 0.5, 0.28]
+
+
+@pytest.mark.parametrize(("decoder", "fields", "reason"), [
+    (Frame.decode, {"seq": 1, "stamp": 1e308, "poses": [], "targets": []}, "stamp"),
+    (Frame.decode, {"seq": 1, "stamp": -HUGE_STAMP, "poses": [], "targets": []}, "stamp"),
+    (Frame.decode, {"seq": HUGE_SEQ, "stamp": 1.0, "poses": [], "targets": []}, "seq"),
+    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 0.5, HUGE_STAMP]], "targets": []},
+     "stamp"),
+    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 1e300, 1.0]], "targets": []}, "theta"),
+    (Frame.decode, {"seq": 1, "stamp": 0.1, "poses": [GOOD_POSE], "targets": []}, "after its frame"),
+    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [], "targets": [[0, 10.0, 20.0, 1e308]]}, "radius"),
+    (WheelCommand.decode, {"robot": 1, "seq": HUGE_SEQ, "left": 1.0, "right": 1.0}, "seq"),
+    (WheelCommand.decode, {"robot": 1, "seq": 1, "left": 9.5, "right": 1.0}, "beyond"),  # v_max 9.4 cm/s
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1e308, "x": 1.0, "y": 1.0, "stamp": 1.0}, "diagonal"),
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": HUGE_STAMP}, "stamp"),
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": -1.0}, "stamp"),
+    (SensorReport.decode, {"robot": 1, "bits": 1, "reflex": False, "seq": HUGE_SEQ, "stamp": 1.0}, "seq"),
+    (SensorReport.decode, {"robot": 1, "bits": 1, "reflex": False, "seq": 1, "stamp": -HUGE_STAMP}, "stamp"),
+    (Stats.decode, {"process": "agent/1", "dropped": {}, "figures": {"gbest_delay_s": 1e308}}, "figures"),
+    (Stats.decode, {"process": "agent/1", "dropped": {"k": HUGE_SEQ}, "figures": {}}, "dropped"),
+    (Stats.decode, {"process": "agent/1", "dropped": {}, "figures": {str(i): 1.0 for i in range(300)}},
+     "entries"),
+])
+def test_values_beyond_what_a_run_allows_are_refused(decoder, fields, reason):
+    with pytest.raises(BadMessage, match=reason):
+        decoder(_raw(**fields), LIMITS)
+
+
+def test_the_bounds_leave_every_real_value_through():
+    diag = LIMITS.diagonal
+    assert math.isclose(diag, math.hypot(220.0, 170.0))
+    assert GBest.decode(_raw(target=0, robot=1, fitness=diag, x=1.0, y=1.0, stamp=1.7e9), LIMITS).fitness == diag
+    assert WheelCommand.decode(_raw(robot=1, seq=2**40, left=-9.4, right=9.4), LIMITS).right == 9.4
