@@ -15,6 +15,7 @@ import logging
 import queue
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -23,7 +24,14 @@ from typing import Any, TypeVar
 import zenoh
 
 from agents.config import ZenohConfig
-from agents.const import AUTH_CONNECT_TIMEOUT_MS
+from agents.const import (
+    AUTH_CONNECT_TIMEOUT_MS,
+    JOIN_ATTEMPTS,
+    JOIN_BACKOFF_FIRST,
+    MAX_MESSAGE_SIZE,
+    ROUTER_ACCEPT_PENDING,
+    ROUTER_ACCEPT_TIMEOUT_MS,
+)
 from agents.messages import BadMessage, Limits
 
 log = logging.getLogger(__name__)
@@ -46,13 +54,30 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
         # links (PLATFORM.md); with credentials we want a loud failure instead.
         conf.insert_json5("connect/exit_on_failure", "true")
         conf.insert_json5("connect/timeout_ms", json.dumps(AUTH_CONNECT_TIMEOUT_MS))
+    # Every process drops oversized payloads at its link, whatever its router allows.
+    conf.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_MESSAGE_SIZE))
+    if cfg.mode == "router":  # as swarm.secure writes them, for routers run without its config too
+        conf.insert_json5("transport/unicast/accept_timeout", json.dumps(ROUTER_ACCEPT_TIMEOUT_MS))
+        conf.insert_json5("transport/unicast/accept_pending", json.dumps(ROUTER_ACCEPT_PENDING))
     if cfg.root_ca:
         conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(cfg.root_ca))
     return conf
 
 
 def open_session(cfg: ZenohConfig) -> zenoh.Session:
-    return zenoh.open(zenoh_config(cfg))
+    """With credentials, a refused login is retried with backoff (JOIN_ATTEMPTS): zenoh
+    gives the same timeout for a full pending-login queue as for a wrong password."""
+    attempts = JOIN_ATTEMPTS if cfg.user else 1
+    for attempt in range(attempts):
+        try:
+            return zenoh.open(zenoh_config(cfg))
+        except zenoh.ZError as exc:
+            if attempt + 1 == attempts:
+                raise
+            pause = JOIN_BACKOFF_FIRST * 2**attempt
+            log.warning("login as %s failed (%s); retrying in %.2f s", cfg.user, exc, pause)
+            time.sleep(pause)
+    raise AssertionError("unreachable")
 
 
 M = TypeVar("M")

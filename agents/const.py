@@ -78,7 +78,22 @@ READY_TIMEOUT: Final = 20.0  # s wall, children must announce themselves by then
 
 # --- Zenoh -------------------------------------------------------------------
 DEFAULT_ROUTER_PORT: Final = 7447
-AUTH_CONNECT_TIMEOUT_MS: Final = 5000  # ms, a process with credentials gives up on its router after this
+# A process with credentials tries its router this long per attempt, JOIN_ATTEMPTS times
+# with a doubling pause from JOIN_BACKOFF_FIRST: a login shut out by a router's full
+# pending-login queue gets in once a slot frees, and a wrong password still fails
+# within ~7 s. A handshake on a LAN takes milliseconds.
+AUTH_CONNECT_TIMEOUT_MS: Final = 2000  # ms
+JOIN_ATTEMPTS: Final = 3
+JOIN_BACKOFF_FIRST: Final = 0.25  # s wall
+# Routers: a connection must finish its handshake within this (zenoh's default: 10 s),
+# and this many may be pending at once (default 100: ~100 idle TCP connections locked
+# every login out). A staller now needs ROUTER_ACCEPT_PENDING / ROUTER_ACCEPT_TIMEOUT
+# connections a second to keep honest processes out.
+ROUTER_ACCEPT_TIMEOUT_MS: Final = 2000  # ms
+ROUTER_ACCEPT_PENDING: Final = 2000
+# The largest message any process takes or a router relays (zenoh's default: 1 GiB).
+# A frame of 1000 robots is ~45 KB; larger payloads are dropped at the receiving link.
+MAX_MESSAGE_SIZE: Final = 1 << 20  # bytes
 
 # --- Deployment (swarm up) ---------------------------------------------------
 RESTART_BACKOFF_FIRST: Final = 0.2  # s wall, delay before restarting a process that died

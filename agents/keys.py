@@ -56,6 +56,12 @@ def last_int(key: str) -> int:
     return int(tail)
 
 
+def stats_process(key: str) -> str:
+    """`role/id` of a stats key: who sent it, as far as the router's access control
+    vouches (a payload's own name is whatever the sender wrote)."""
+    return key.removeprefix(f"{ROOT}/stats/")
+
+
 def alive_role_id(key: str) -> tuple[str, str]:
     """(role, id) of a liveliness key."""
     parts = key.split("/")

@@ -145,7 +145,8 @@ class Pose:
     @classmethod
     def from_row(cls, row: Any, limits: Limits | None) -> Pose:
         r = _list(row, "pose", 5)
-        p = cls(_int(r[0], "robot"), _num(r[1], "x"), _num(r[2], "y"), _num(r[3], "theta", -THETA_MAX, THETA_MAX), _stamp(r[4]))
+        p = cls(_int(r[0], "robot"), _num(r[1], "x"), _num(r[2], "y"),
+                _num(r[3], "theta", -THETA_MAX, THETA_MAX), _stamp(r[4]))
         if limits:
             limits.check_robot(p.robot)
             limits.check_xy(p.x, p.y)

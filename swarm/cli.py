@@ -109,6 +109,8 @@ def parser() -> argparse.ArgumentParser:
     up = sub.add_parser("up", help="start and supervise a site: router, pose source, gateway, agents")
     up.add_argument("site", type=Path, help="site TOML (deploy/site.toml)")
     up.add_argument("--run-dir", type=Path, help="state, logs and configs (default: the site's run_dir)")
+    up.add_argument("--fresh", action="store_true",
+                    help="start a new run even if the run dir holds an unfinished one's checkpoint")
     st = sub.add_parser("status", help="what is alive, each robot's pose age and link health")
     st.add_argument("--run-dir", type=Path, default=Path("run"))
     st.add_argument("--json", action="store_true")
@@ -215,12 +217,12 @@ def dispatch(a: argparse.Namespace) -> int:
             a.listen = ["tcp/127.0.0.1:7447"]
         return router.main(_zenoh(a))
     if a.command in ("up", "status", "down"):
-        from swarm import supervise
+        from swarm import site, status, supervise
 
         if a.command == "up":
-            return supervise.up(supervise.load_site(a.site, a.run_dir))
+            return supervise.up(site.load_site(a.site, a.run_dir), a.fresh)
         if a.command == "status":
-            return supervise.status(a.run_dir, a.json)
+            return status.status(a.run_dir, a.json)
         return supervise.down(a.run_dir)
     if a.command == "tracker":
         from tracker import calibrate

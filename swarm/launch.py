@@ -26,14 +26,22 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def wait_port(port: int, timeout: float = READY_TIMEOUT) -> None:
+def host_port(endpoint: str) -> tuple[str, int]:
+    """(host, port) of a zenoh endpoint such as tcp/10.0.0.1:7447 or tls/[::1]:7447#..."""
+    addr = endpoint.split("/", 1)[1].split("#", 1)[0]
+    host, _, port = addr.rpartition(":")
+    return host.strip("[]"), int(port)
+
+
+def wait_port(where: int | str, timeout: float = READY_TIMEOUT) -> None:
+    """Until something accepts TCP connections on a port of 127.0.0.1 or at an endpoint."""
+    host, port = ("127.0.0.1", where) if isinstance(where, int) else host_port(where)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
+        with contextlib.suppress(OSError), socket.create_connection((host, port), timeout=0.2):
+            return
         time.sleep(0.02)
-    raise TimeoutError(f"nothing listening on 127.0.0.1:{port} after {timeout:.0f} s")
+    raise TimeoutError(f"nothing listening on {host}:{port} after {timeout:.0f} s")
 
 
 def swarm_cmd(*args: str) -> list[str]:

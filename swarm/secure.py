@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents import keys
+from agents import const, keys
 from agents.config import ConfigError
 
 WORLD_USER = "world"
@@ -148,11 +148,19 @@ def router_config(robots: int, dictionary_file: str, listen: list[str], connect:
         "listen": {"endpoints": listen},
         "connect": {"endpoints": connect or []},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
-        "transport": {"auth": {"usrpwd": auth}},
+        "transport": {
+            "auth": {"usrpwd": auth},
+            # A peer that stalls its handshake cannot hold the pending-login queue for long,
+            # and the queue is deep (issue 14: 100 idle connections locked every login out).
+            "unicast": {"accept_timeout": const.ROUTER_ACCEPT_TIMEOUT_MS,
+                        "accept_pending": const.ROUTER_ACCEPT_PENDING},
+            # Oversized payloads are dropped at the link, not relayed and kept.
+            "link": {"rx": {"max_message_size": const.MAX_MESSAGE_SIZE}},
+        },
         "access_control": acl,
     }
     if tls:
-        conf["transport"]["link"] = {"tls": tls}
+        conf["transport"]["link"]["tls"] = tls
     return conf
 
 

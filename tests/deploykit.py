@@ -15,7 +15,7 @@ from agents.bus import session_for
 from agents.config import ZenohConfig
 from agents.messages import Frame
 from swarm import secure
-from swarm.launch import Fleet, free_port, swarm_cmd
+from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 
 PAPER1 = SCENARIOS / "paper-1-one-target.toml"
 SEED = 5
@@ -43,6 +43,23 @@ def write_site(d: Path, *, port: int | None = None, secure_: bool = True, clock:
     path = d / "site.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def secure_router(fleet: Fleet, d: Path, robots: int = 3) -> tuple[str, dict[str, str]]:
+    """A router with the generated access control on a free port: (endpoint, credentials)."""
+    creds = d / "credentials.txt"
+    creds.write_text(secure.make_credentials(robots))
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    conf = d / "router.json5"
+    conf.write_text(secure.render(secure.router_config(robots, str(creds), [endpoint])))
+    fleet.start("router", swarm_cmd("router", "--config", str(conf)))
+    wait_port(port)
+    return endpoint, secure.read_credentials(creds)
+
+
+def as_user(endpoint: str, creds: dict[str, str], user: str) -> ZenohConfig:
+    return ZenohConfig(mode="client", connect=(endpoint,), user=user, password=creds[user])
 
 
 def state(run_dir: Path) -> dict | None:

@@ -15,7 +15,7 @@ from contextlib import contextmanager
 
 import pytest
 import zenoh
-from deploykit import SEED, Watch, operator, start_up, state, summary, wait_done, write_site
+from deploykit import SEED, Watch, operator, secure_router, start_up, state, summary, wait_done, write_site
 from swarmkit import dump_logs, wait_for
 
 from agents import keys
@@ -23,7 +23,7 @@ from agents.bus import fetch, open_session, session_for
 from agents.config import ZenohConfig
 from agents.messages import GBest, Stats, WheelCommand
 from swarm import secure
-from swarm.launch import free_port, swarm_cmd, wait_port
+from swarm.launch import free_port, swarm_cmd
 
 
 def _complete(s: dict, robots: int = 6) -> None:
@@ -33,15 +33,7 @@ def _complete(s: dict, robots: int = 6) -> None:
 
 
 def _secure_router(fleet, tmp_path, robots: int = 3) -> tuple[str, dict[str, str]]:
-    creds = tmp_path / "credentials.txt"
-    creds.write_text(secure.make_credentials(robots))
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    conf = tmp_path / "router.json5"
-    conf.write_text(secure.render(secure.router_config(robots, str(creds), [endpoint])))
-    fleet.start("router", swarm_cmd("router", "--config", str(conf)))
-    wait_port(port)
-    return endpoint, secure.read_credentials(creds)
+    return secure_router(fleet, tmp_path, robots)
 
 
 def test_bad_credentials_fail_loudly_for_clients_and_peers(fleet, tmp_path):

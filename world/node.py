@@ -290,7 +290,7 @@ class WorldNode:
         for key, payload in fetch(s, keys.STATS_ALL, 1.0):
             msg = self.drops.decode(key, payload, Stats.decode, None)
             if msg is not None:
-                out[msg.process] = msg
+                out[keys.stats_process(key)] = msg  # the key the router let it answer on, not its say-so
         return out
 
     # --- the record ---------------------------------------------------------------

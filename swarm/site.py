@@ -1,0 +1,182 @@
+"""One host's share of a site, from its TOML: what `swarm up` starts, and how.
+
+`load_site` checks the whole file (and the scenario or arena it names) and
+writes the run dir's generated files before anything starts: the router's
+config with its access control and, with security, one credentials file per
+process holding only that process's own line (the router alone reads them all).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from agents.config import ConfigError, Table, arena_limits, read_toml
+from agents.const import RESTART_BACKOFF_FIRST, RESTART_BACKOFF_MAX, RESTART_STEADY_AFTER
+from swarm import secure
+from swarm.launch import swarm_cmd
+
+SOURCES = ("world", "tracker", "none")
+CREDENTIALS_DIR = "credentials"  # in the run dir: <user>.txt, one line each, mode 0600
+
+
+@dataclass(frozen=True)
+class ProcSpec:
+    name: str
+    argv: tuple[str, ...]
+    ends_run: bool = False  # exiting 0 means the run is over (the world), not a crash
+
+
+@dataclass(frozen=True)
+class Backoff:
+    first: float = RESTART_BACKOFF_FIRST  # s
+    most: float = RESTART_BACKOFF_MAX  # s
+    steady_after: float = RESTART_STEADY_AFTER  # s
+
+    def delay(self, quick_deaths: int) -> float:
+        return min(self.most, self.first * 2.0 ** quick_deaths)
+
+
+@dataclass(frozen=True)
+class Site:
+    source: Path
+    run_dir: Path
+    connect: str  # the endpoint this host's processes use to reach its router
+    router: ProcSpec
+    processes: tuple[ProcSpec, ...]  # started in this order after the router
+    backoff: Backoff = field(default_factory=Backoff)
+    operator: tuple[str, str] | None = None  # user and credentials file for status and down
+
+
+def _local(endpoint: str) -> str:
+    """The endpoint a process on this host dials for a router listening on `endpoint`."""
+    return endpoint.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]")
+
+
+def _path(t: Table, key: str, base: Path, default: str | None = None) -> Path:
+    p = Path(t.text(key, default))
+    return p if p.is_absolute() else (base / p).resolve()
+
+
+def _strings(t: Table, key: str, default: list[str]) -> list[str]:
+    v = t.data.get(key, default)
+    if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        raise t.fail(key, "must be an array of strings")
+    return list(v)
+
+
+def own_credentials(creds: Path, users: list[str], out_dir: Path) -> dict[str, Path]:
+    """One file per user with only that user's line, readable by its owner only: a
+    process given robot 3's file cannot log in as the world or the router."""
+    known = secure.read_credentials(creds)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.chmod(0o700)
+    files = {}
+    for user in users:
+        if user not in known:
+            raise ConfigError(f"{creds}: no password for user {user!r}")
+        path = out_dir / f"{user}.txt"
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{user}:{known[user]}\n")
+        path.chmod(0o600)  # an older file of another mode
+        files[user] = path
+    return files
+
+
+def load_site(path: Path, run_dir: Path | None = None) -> Site:
+    t = read_toml(path)
+    base = path.resolve().parent
+    t.reject_unknown({"name", "run_dir", "router", "security", "pose", "gateway", "agents", "supervise"})
+    rd = run_dir.resolve() if run_dir else _path(t, "run_dir", base, "run")
+
+    rt = t.table("router")
+    rt.reject_unknown({"listen", "connect"})
+    listen = _strings(rt, "listen", ["tcp/127.0.0.1:7447"])
+    if not listen:
+        raise rt.fail("listen", "needs at least one endpoint")
+    connect = _strings(rt, "connect", [])
+
+    sec = t.table("security")
+    sec.reject_unknown({"credentials", "tls_ca"})
+    creds = _path(sec, "credentials", base) if sec.has("credentials") else None
+    tls_ca = str(_path(sec, "tls_ca", base)) if sec.has("tls_ca") else ""
+
+    pose = t.table("pose")
+    pose.reject_unknown({"source", "scenario", "seed", "clock", "camera", "arena", "calibration"})
+    src = pose.text("source", "world", SOURCES)
+    ag = t.table("agents")
+    ag.reject_unknown({"ids", "scenario", "seed"})
+    if ag.has("scenario"):
+        agent_file = _path(ag, "scenario", base)
+    elif src == "tracker" or (src == "none" and pose.has("arena")):
+        agent_file = _path(pose, "arena", base)
+    else:
+        agent_file = _path(pose, "scenario", base)
+    robots = arena_limits(read_toml(agent_file)).robots
+    ids = [int(x) for x in ag.nums("ids", default=[float(i) for i in range(robots)])]
+    for i in ids:
+        if not 0 <= i < robots:
+            raise ag.fail("ids", f"robot {i} is not below the {robots} robots of {agent_file}")
+    seed = ag.whole("seed") if ag.has("seed") else pose.whole("seed") if pose.has("seed") else None
+
+    ep = _local(listen[0])
+    users = [*(secure.robot_user(i) for i in ids), secure.OPERATOR_USER,
+             {"world": secure.WORLD_USER, "tracker": secure.TRACKER_USER}.get(src, ""),
+             secure.GATEWAY_USER if t.has("gateway") else ""]
+    own = own_credentials(creds, [u for u in users if u], rd / CREDENTIALS_DIR) if creds is not None else {}
+
+    def joins(user: str) -> list[str]:
+        out = ["--mode", "client", "--connect", ep]
+        if creds is not None:
+            out += ["--user", user, "--credentials", str(own[user])]
+        if tls_ca:
+            out += ["--tls-ca", tls_ca]
+        return out
+
+    if creds is not None:
+        conf = rd / "router.json5"
+        router = ProcSpec("router", tuple(swarm_cmd("router", "--config", str(conf))))
+    else:
+        router = ProcSpec("router", tuple(swarm_cmd("router", *(a for e in listen for a in ("--listen", e)),
+                                                    *(a for e in connect for a in ("--connect", e)))))
+    procs: list[ProcSpec] = []
+    if src == "world":
+        scen = _path(pose, "scenario", base)
+        argv = ["world", str(scen), "--out", str(rd / "world"), "--checkpoint", str(rd / "world.ckpt")]
+        if seed is not None:
+            argv += ["--seed", str(seed)]
+        if pose.has("clock"):
+            argv.append("--" + pose.text("clock", choices=("lockstep", "realtime")))
+        if len(ids) < robots:
+            argv += ["--wait-agents", str(robots)]
+        procs.append(ProcSpec("world", tuple(swarm_cmd(*argv, *joins(secure.WORLD_USER))), ends_run=True))
+    elif src == "tracker":
+        argv = ["tracker", "--camera", pose.text("camera"), "--arena", str(_path(pose, "arena", base))]
+        if pose.has("calibration"):
+            argv += ["--calibration", str(_path(pose, "calibration", base))]
+        procs.append(ProcSpec("tracker", tuple(swarm_cmd(*argv, *joins(secure.TRACKER_USER)))))
+    if t.has("gateway"):
+        gw = t.table("gateway")
+        gw.reject_unknown({"port", "robots"})
+        procs.append(ProcSpec("gateway", tuple(swarm_cmd(
+            "gateway", "--port", gw.text("port"), "--robots", str(_path(gw, "robots", base)),
+            *joins(secure.GATEWAY_USER)))))
+    for i in ids:
+        argv = ["agent", "--id", str(i), "--scenario", str(agent_file)]
+        if seed is not None:
+            argv += ["--seed", str(seed)]
+        procs.append(ProcSpec(f"agent/{i}", tuple(swarm_cmd(*argv, *joins(secure.robot_user(i))))))
+
+    sv = t.table("supervise")
+    sv.reject_unknown({"backoff_first", "backoff_max", "steady_after"})
+    d = Backoff()
+    backoff = Backoff(sv.num("backoff_first", d.first, 0.0), sv.num("backoff_max", d.most, 0.0),
+                      sv.num("steady_after", d.steady_after, 0.0))
+    operator = (secure.OPERATOR_USER, str(own[secure.OPERATOR_USER])) if creds is not None else None
+    site = Site(path.resolve(), rd, ep, router, tuple(procs), backoff, operator)
+    if creds is not None:
+        # Written here, not in `up`, so a bad credentials file fails before anything starts.
+        (rd / "router.json5").write_text(secure.render(secure.router_config(robots, str(creds), listen, connect)))
+    return site

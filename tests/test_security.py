@@ -1,0 +1,159 @@
+"""Attacks on a secured router over real Zenoh on loopback (issue 14): handshake
+stalling, oversized payloads, a stats reply that names someone else. Each test
+fails on a router or process without the fix."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import zenoh
+from deploykit import as_user, secure_router
+from swarmkit import wait_for
+
+from agents import keys
+from agents.bus import open_session, session_for
+from agents.config import ZenohConfig
+from agents.const import MAX_MESSAGE_SIZE
+from agents.messages import Stats
+from swarm import secure
+from swarm.launch import free_port, host_port
+from swarm.status import survey
+
+STALLERS = 300  # idle TCP connections; zenoh's default pending-login limit is 100
+
+
+@contextmanager
+def _stalling(endpoint: str, n: int) -> Iterator[list[int]]:
+    """n TCP connections that never say a word, each reopened as soon as the router
+    drops it, for as long as the block runs. Yields [connections opened]."""
+    host, port = host_port(endpoint)
+    done, opened = threading.Event(), [0]
+
+    def hold() -> None:
+        socks: list[socket.socket] = []
+        try:
+            while not done.is_set():
+                socks = [s for s in socks if _open(s)]
+                while len(socks) < n and not done.is_set():
+                    socks.append(socket.create_connection((host, port)))
+                    opened[0] += 1
+                done.wait(0.05)
+        finally:
+            for s in socks:
+                s.close()
+
+    t = threading.Thread(target=hold, daemon=True)
+    t.start()
+    try:
+        wait_for(lambda: opened[0] >= n, 10, f"{n} stalled connections")
+        yield opened
+    finally:
+        done.set()
+        t.join(5)
+
+
+def _open(s: socket.socket) -> bool:
+    """False once the router has closed it (then it is closed here too)."""
+    s.setblocking(False)
+    try:
+        gone = s.recv(1) == b""
+    except BlockingIOError:
+        gone = False
+    except OSError:
+        gone = True
+    if gone:
+        s.close()
+    return not gone
+
+
+def test_handshake_stallers_cannot_lock_honest_logins_out(fleet, tmp_path):
+    endpoint, creds = secure_router(fleet, tmp_path)
+    with _stalling(endpoint, STALLERS):
+        for user in ("robot1", "robot2", secure.WORLD_USER):  # as a restarted agent would, more than once
+            t0 = time.monotonic()
+            with session_for(as_user(endpoint, creds, user)) as s:
+                assert s.info.routers_zid(), f"{user} opened but has no router"
+            print(f"\nlogin as {user} with {STALLERS} stalled connections: {time.monotonic() - t0:.2f} s")
+
+
+def _received(sub_cfg: ZenohConfig, pub_cfg: ZenohConfig, key: str) -> list[int]:
+    """Sizes a subscriber gets of 100 B, 5 MB and 1 KB payloads sent in that order."""
+    got: list[int] = []
+    with session_for(sub_cfg) as sub_s, session_for(pub_cfg) as pub_s:
+        _sub = sub_s.declare_subscriber(key, lambda smp: got.append(len(smp.payload.to_bytes())))
+        wait_for(lambda: pub_s.put(key, b"x" * 100) or got, 10, "the subscription")
+        got.clear()
+        for size in (100, 5 << 20, 1000):
+            pub_s.put(key, b"x" * size)
+        wait_for(lambda: 1000 in got, 10, "the small payload sent after the big one")
+        _sub.undeclare()
+    return got
+
+
+def test_the_router_drops_oversized_payloads(fleet, tmp_path):
+    endpoint, creds = secure_router(fleet, tmp_path)
+    got = _received(as_user(endpoint, creds, secure.WORLD_USER), as_user(endpoint, creds, "robot1"),
+                    keys.gbest_key(0))
+    assert 5 << 20 not in got, "5 MB relayed on a key robot 1 may publish"
+    assert got[-1] == 1000
+
+
+def _bare_router(endpoint: str) -> zenoh.Session:
+    """A router with zenoh's defaults (1 GiB messages), not ours."""
+    c = zenoh.Config()
+    c.insert_json5("mode", '"router"')
+    c.insert_json5("listen/endpoints", f'["{endpoint}"]')
+    c.insert_json5("scouting/multicast/enabled", "false")
+    return zenoh.open(c)
+
+
+def test_every_process_drops_oversized_payloads_whatever_its_router_allows():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    raw = zenoh.Config()
+    raw.insert_json5("mode", '"client"')
+    raw.insert_json5("connect/endpoints", f'["{endpoint}"]')
+    raw.insert_json5("scouting/multicast/enabled", "false")
+    with _bare_router(endpoint):
+        got: list[int] = []
+        mine = ZenohConfig(mode="client", connect=(endpoint,))
+        with session_for(mine) as sub_s, zenoh.open(raw) as pub_s:
+            _sub = sub_s.declare_subscriber("swarm/frame", lambda smp: got.append(len(smp.payload.to_bytes())))
+            wait_for(lambda: pub_s.put("swarm/frame", b"x") or got, 10, "the subscription")
+            got.clear()
+            for size in (100, 5 << 20, MAX_MESSAGE_SIZE // 2):
+                pub_s.put("swarm/frame", b"x" * size)
+            wait_for(lambda: MAX_MESSAGE_SIZE // 2 in got, 10, "the payload sent after the big one")
+            _sub.undeclare()
+    assert 5 << 20 not in got, "a 5 MB payload was taken"
+    assert got[-1] == MAX_MESSAGE_SIZE // 2
+
+
+def test_stats_are_filed_under_the_key_the_router_let_them_answer_on(fleet, tmp_path):
+    endpoint, creds = secure_router(fleet, tmp_path)
+    (tmp_path / "operator.txt").write_text(f"operator:{creds['operator']}\n")
+    state = {"connect": endpoint, "operator": ["operator", str(tmp_path / "operator.txt")]}
+    lie = Stats("agent/2", {}, {"claims_rejected": 99.0}).encode()
+    with session_for(as_user(endpoint, creds, "robot1")) as r1:
+        key = keys.stats_key(keys.ROLE_AGENT, 1)
+        _q = r1.declare_queryable(key, lambda q: q.reply(key, lie))
+        time.sleep(0.1)  # the queryable's declaration travels to the router
+        bus = survey(state, listen=0.5)
+        _q.undeclare()
+    assert set(bus["stats"]) == {"agent/1"}, bus["stats"]
+    assert bus["stats"]["agent/1"]["claims_rejected"] == 99.0
+
+
+def test_a_wrong_password_still_fails_within_its_retries(fleet, tmp_path):
+    endpoint, _ = secure_router(fleet, tmp_path)
+    t0 = time.monotonic()
+    try:
+        open_session(ZenohConfig(mode="client", connect=(endpoint,), user="robot1", password="wrong")).close()
+    except zenoh.ZError:
+        pass
+    else:
+        raise AssertionError("a wrong password logged in")
+    assert time.monotonic() - t0 < 10
