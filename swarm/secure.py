@@ -15,7 +15,6 @@ and the router that `swarm up` writes into its run dir come from one place:
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import secrets
 import sys
@@ -119,31 +118,29 @@ def access_control(robots: int) -> dict[str, Any]:
             "policies": policies}
 
 
-def router_id(endpoint: str) -> str:
-    """A router's zenoh id, derived from the endpoint it listens on (and others dial)."""
-    return "5" + hashlib.sha256(endpoint.encode()).hexdigest()[:31]
-
-
 def router_config(robots: int, dictionary_file: str, listen: list[str], connect: list[str] | None = None,
-                  tls: dict[str, str] | None = None, zid: str | None = None,
-                  trusted: list[str] | None = None) -> dict[str, Any]:
-    """A router's whole zenoh config. `connect` links it to other routers, as the
-    `router` user whose password is read from the same dictionary file.
+                  tls: dict[str, str] | None = None, peers: list[str] | None = None) -> dict[str, Any]:
+    """A router's whole zenoh config. `connect` links it to other routers.
 
-    usrpwd only authenticates the side that dials: the router it dials is
-    anonymous here, so it is trusted by zenoh id instead. Ids default to
-    `router_id` of the first listen endpoint and of each connect endpoint."""
+    Both ends of a router link are authenticated. The router that dials logs in
+    as the `router` user (password from the same dictionary file), which the
+    dialled one's access control lets relay. The dialled router proves itself
+    with its TLS certificate: `connect` must be tls/ endpoints, `tls` must give
+    the site CA (root_ca_certificate), and only a router whose certificate name
+    is in `peers` may relay here. A zenoh id proves nothing: anyone can pick one."""
     auth: dict[str, Any] = {"dictionary_file": dictionary_file}
-    if connect:
-        auth |= {"user": ROUTER_USER, "password": password_for(dictionary_file, ROUTER_USER)}
     acl = access_control(robots)
-    trust = trusted if trusted is not None else [router_id(e) for e in connect or []]
-    if trust:
-        acl["subjects"].append({"id": "dialled-routers", "zids": trust})
+    if connect:
+        plain = [e for e in connect if not e.startswith("tls/")]
+        if plain or not peers or not (tls or {}).get("root_ca_certificate"):
+            raise ConfigError(f"router connect {plain or connect}: a router that dials another must dial tls/ "
+                              "endpoints, trust the site CA and name the certificates it accepts (router.peers); "
+                              "see deploy/README.md")
+        auth |= {"user": ROUTER_USER, "password": password_for(dictionary_file, ROUTER_USER)}
+        acl["subjects"].append({"id": "dialled-routers", "cert_common_names": list(peers or [])})
         acl["policies"].append({"id": "dialled-routers", "rules": ["deliver", "relay"],
                                 "subjects": ["dialled-routers"]})
     conf: dict[str, Any] = {
-        "id": zid or router_id(listen[0]),
         "mode": "router",
         "listen": {"endpoints": listen},
         "connect": {"endpoints": connect or []},
@@ -160,7 +157,7 @@ def router_config(robots: int, dictionary_file: str, listen: list[str], connect:
         "access_control": acl,
     }
     if tls:
-        conf["transport"]["link"]["tls"] = tls
+        conf["transport"]["link"]["tls"] = {**tls, "verify_name_on_connect": True}
     return conf
 
 
@@ -182,6 +179,10 @@ HEADER = """\
 //   swarm/alive/agent/N, swarm/stats/agent/N and the shared swarm/gbest/*).
 // TLS: add `tls/<host>:<port>` to listen.endpoints and a transport.link.tls block
 //   (listen_private_key, listen_certificate, root_ca_certificate); see deploy/README.md.
+//   A router that dials another does so over tls/ only and lets it relay only if its
+//   certificate name is listed (access_control subject "dialled-routers").
+// Limits: a handshake must finish within transport.unicast.accept_timeout, and no
+//   message above transport.link.rx.max_message_size is taken or relayed.
 """
 
 

@@ -66,6 +66,18 @@ def _strings(t: Table, key: str, default: list[str]) -> list[str]:
     return list(v)
 
 
+def _router_tls(rt: Table, base: Path, listen: list[str], tls_ca: str) -> dict[str, str] | None:
+    """The router's transport.link.tls block: its own certificate where it listens
+    on tls/, the site CA where it dials or is dialled over tls/."""
+    tls = {"root_ca_certificate": tls_ca} if tls_ca else {}
+    if rt.has("certificate") or rt.has("private_key"):
+        tls |= {"listen_certificate": str(_path(rt, "certificate", base)),
+                "listen_private_key": str(_path(rt, "private_key", base))}
+    elif any(e.startswith("tls/") for e in listen):
+        raise rt.fail("certificate", "is required to listen on a tls/ endpoint (with private_key)")
+    return tls or None
+
+
 def own_credentials(creds: Path, users: list[str], out_dir: Path) -> dict[str, Path]:
     """One file per user with only that user's line, readable by its owner only: a
     process given robot 3's file cannot log in as the world or the router."""
@@ -92,7 +104,7 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     rd = run_dir.resolve() if run_dir else _path(t, "run_dir", base, "run")
 
     rt = t.table("router")
-    rt.reject_unknown({"listen", "connect"})
+    rt.reject_unknown({"listen", "connect", "certificate", "private_key", "peers"})
     listen = _strings(rt, "listen", ["tcp/127.0.0.1:7447"])
     if not listen:
         raise rt.fail("listen", "needs at least one endpoint")
@@ -102,6 +114,17 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     sec.reject_unknown({"credentials", "tls_ca"})
     creds = _path(sec, "credentials", base) if sec.has("credentials") else None
     tls_ca = str(_path(sec, "tls_ca", base)) if sec.has("tls_ca") else ""
+    tls = _router_tls(rt, base, listen, tls_ca)
+    peers = _strings(rt, "peers", [])
+    if creds is not None and connect:
+        if any(not e.startswith("tls/") for e in connect):
+            raise rt.fail("connect", "a router that dials another must use tls/ endpoints: its certificate "
+                          "is how this one knows it (deploy/README.md)")
+        if not tls_ca:
+            raise sec.fail("tls_ca", "is required with router.connect: the CA that signed the other router's "
+                           "certificate")
+        if not peers:
+            raise rt.fail("peers", "is required with router.connect: the certificate names of the routers dialled")
 
     pose = t.table("pose")
     pose.reject_unknown({"source", "scenario", "seed", "clock", "camera", "arena", "calibration"})
@@ -178,5 +201,6 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     site = Site(path.resolve(), rd, ep, router, tuple(procs), backoff, operator)
     if creds is not None:
         # Written here, not in `up`, so a bad credentials file fails before anything starts.
-        (rd / "router.json5").write_text(secure.render(secure.router_config(robots, str(creds), listen, connect)))
+        (rd / "router.json5").write_text(secure.render(secure.router_config(robots, str(creds), listen, connect,
+                                                                            tls, peers)))
     return site

@@ -4,6 +4,8 @@ free ports, `swarm up` as a child, an operator session that watches the bus."""
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
 import time
 from pathlib import Path
 
@@ -24,17 +26,23 @@ SEED = 5
 def write_site(d: Path, *, port: int | None = None, secure_: bool = True, clock: str = "lockstep",
                source: str = "world", ids: list[int] | None = None, listen: str | None = None,
                connect: list[str] | None = None, scenario: Path = PAPER1, robots: int = 6,
-               credentials: Path | None = None) -> Path:
-    """A site TOML in d; its credentials file too unless one is given."""
+               credentials: Path | None = None, tls: dict[str, object] | None = None) -> Path:
+    """A site TOML in d; its credentials file too unless one is given. `tls`: the
+    router's certificate, private_key and peers (router table) and the ca (security)."""
     d.mkdir(parents=True, exist_ok=True)
     listen = listen or f"tcp/127.0.0.1:{port or free_port()}"
-    lines = ['run_dir = "run"', "[router]", f"listen = [{json.dumps(listen)}]",
-             f"connect = {json.dumps(connect or [])}"]
+    tls = dict(tls or {})
+    ca = tls.pop("ca", None)
+    ends = [listen, *([tls.pop("listen_tls")] if "listen_tls" in tls else [])]
+    lines = ['run_dir = "run"', "[router]", f"listen = {json.dumps(ends)}",
+             f"connect = {json.dumps(connect or [])}", *(f"{k} = {json.dumps(v)}" for k, v in tls.items())]
     if secure_:
         if credentials is None:
             credentials = d / "credentials.txt"
             credentials.write_text(secure.make_credentials(robots))
         lines += ["[security]", f"credentials = {json.dumps(str(credentials))}"]
+        if ca is not None:
+            lines.append(f"tls_ca = {json.dumps(str(ca))}")
     lines += ["[pose]", f'source = "{source}"', f"scenario = {json.dumps(str(scenario))}", f"seed = {SEED}",
               f'clock = "{clock}"']
     if ids is not None:
@@ -45,17 +53,42 @@ def write_site(d: Path, *, port: int | None = None, secure_: bool = True, clock:
     return path
 
 
-def secure_router(fleet: Fleet, d: Path, robots: int = 3) -> tuple[str, dict[str, str]]:
-    """A router with the generated access control on a free port: (endpoint, credentials)."""
-    creds = d / "credentials.txt"
-    creds.write_text(secure.make_credentials(robots))
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    conf = d / "router.json5"
-    conf.write_text(secure.render(secure.router_config(robots, str(creds), [endpoint])))
-    fleet.start("router", swarm_cmd("router", "--config", str(conf)))
-    wait_port(port)
-    return endpoint, secure.read_credentials(creds)
+def make_pki(d: Path, names: dict[str, str]) -> dict[str, Path]:
+    """A CA and, per name, a certificate (CN = name, subjectAltName = the IP given)
+    and key, made with the openssl command: {"ca": ..., "NAME.pem": ..., "NAME.key": ...}."""
+    if shutil.which("openssl") is None:
+        raise AssertionError("the TLS tests need the openssl command: apt-get install -y openssl")
+    d.mkdir(parents=True, exist_ok=True)
+    ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
+
+    def run(*args: str) -> None:
+        subprocess.run(["openssl", *args], check=True, capture_output=True, cwd=d)
+
+    run("req", "-x509", *ec, "-days", "2", "-subj", "/CN=swarm-test-ca", "-keyout", "ca.key", "-out", "ca.pem")
+    out = {"ca": d / "ca.pem"}
+    for name, ip in names.items():
+        run("req", *ec, "-subj", f"/CN={name}", "-addext", f"subjectAltName=IP:{ip}", "-keyout", f"{name}.key",
+            "-out", f"{name}.csr")
+        run("x509", "-req", "-in", f"{name}.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+            "-days", "2", "-copy_extensions", "copy", "-out", f"{name}.pem")
+        out[f"{name}.pem"], out[f"{name}.key"] = d / f"{name}.pem", d / f"{name}.key"
+    return out
+
+
+def secure_router(fleet: Fleet, d: Path, robots: int = 3, name: str = "router", listen: list[str] | None = None,
+                  connect: list[str] | None = None, tls: dict[str, str] | None = None,
+                  peers: list[str] | None = None, creds: Path | None = None) -> tuple[str, dict[str, str]]:
+    """A router with the generated access control on free ports: (its first endpoint, credentials)."""
+    if creds is None:
+        creds = d / "credentials.txt"
+        creds.write_text(secure.make_credentials(robots))
+    listen = listen or [f"tcp/127.0.0.1:{free_port()}"]
+    conf = d / f"{name}.json5"
+    conf.write_text(secure.render(secure.router_config(robots, str(creds), listen, connect, tls, peers)))
+    fleet.start(name, swarm_cmd("router", "--config", str(conf)))
+    for e in listen:
+        wait_port(e)
+    return listen[0], secure.read_credentials(creds)
 
 
 def as_user(endpoint: str, creds: dict[str, str], user: str) -> ZenohConfig:

@@ -15,7 +15,7 @@ from contextlib import contextmanager
 
 import pytest
 import zenoh
-from deploykit import SEED, Watch, operator, secure_router, start_up, state, summary, wait_done, write_site
+from deploykit import SEED, Watch, make_pki, operator, secure_router, start_up, state, summary, wait_done, write_site
 from swarmkit import dump_logs, wait_for
 
 from agents import keys
@@ -23,7 +23,7 @@ from agents.bus import fetch, open_session, session_for
 from agents.config import ZenohConfig
 from agents.messages import GBest, Stats, WheelCommand
 from swarm import secure
-from swarm.launch import free_port, swarm_cmd
+from swarm.launch import free_port, host_port, swarm_cmd
 
 
 def _complete(s: dict, robots: int = 6) -> None:
@@ -279,9 +279,16 @@ def test_two_hosts_each_with_its_router_and_half_the_agents(fleet, tmp_path):
         else:
             prefixes = [(), ()]
             listen_a, listen_b = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{free_port()}"
-        site_a = write_site(tmp_path / "a", listen=listen_a, ids=[0, 1, 2], credentials=creds)
-        site_b = write_site(tmp_path / "b", listen=listen_b, connect=[listen_a], ids=[3, 4, 5], source="none",
-                            credentials=creds)
+        # The routers link over TLS: b dials a's tls/ endpoint and trusts only the router
+        # whose certificate names it "router-a"; a lets b relay as the `router` user.
+        a_ip = host_port(listen_a)[0]
+        pki = make_pki(tmp_path / "pki", {"router-a": a_ip})
+        tls_a = listen_a.replace("tcp/", "tls/").rsplit(":", 1)[0] + f":{free_port()}"
+        site_a = write_site(tmp_path / "a", listen=listen_a, ids=[0, 1, 2], credentials=creds,
+                            tls={"listen_tls": tls_a, "certificate": str(pki["router-a.pem"]),
+                                 "private_key": str(pki["router-a.key"]), "ca": pki["ca"]})
+        site_b = write_site(tmp_path / "b", listen=listen_b, connect=[tls_a], ids=[3, 4, 5], source="none",
+                            credentials=creds, tls={"peers": ["router-a"], "ca": pki["ca"]})
         run_a = start_up(fleet, site_a, "up-a", prefixes[0])
         run_b = start_up(fleet, site_b, "up-b", prefixes[1])
         assert wait_done(fleet, "up-a", 120) == 0, dump_logs(fleet)

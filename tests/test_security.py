@@ -4,19 +4,23 @@ fails on a router or process without the fix."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import socket
 import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
+import pytest
 import zenoh
-from deploykit import as_user, secure_router
+from deploykit import as_user, make_pki, secure_router
 from swarmkit import wait_for
 
 from agents import keys
-from agents.bus import open_session, session_for
-from agents.config import ZenohConfig
+from agents.bus import open_session, session_for, zenoh_config
+from agents.config import ConfigError, ZenohConfig
 from agents.const import MAX_MESSAGE_SIZE
 from agents.messages import Stats
 from swarm import secure
@@ -157,3 +161,91 @@ def test_a_wrong_password_still_fails_within_its_retries(fleet, tmp_path):
     else:
         raise AssertionError("a wrong password logged in")
     assert time.monotonic() - t0 < 10
+
+
+# --- TLS (item 10) and router-to-router trust (item 4) ---------------------------
+
+def _delivered(sub_cfg: ZenohConfig | zenoh.Config, pub_cfg: ZenohConfig | zenoh.Config,
+               keys_: list[str], timeout: float = 5.0) -> set[str]:
+    """Keys a subscriber to swarm/** hears when the publisher puts each of keys_ (the
+    last is expected to arrive, the others are tested)."""
+    got: set[str] = set()
+
+    def sess(c: ZenohConfig | zenoh.Config) -> zenoh.Session:
+        return zenoh.open(c) if isinstance(c, zenoh.Config) else open_session(c)
+
+    with sess(sub_cfg) as sub_s, sess(pub_cfg) as pub_s:
+        _sub = sub_s.declare_subscriber("swarm/**", lambda smp: got.add(str(smp.key_expr)))
+        deadline = time.monotonic() + timeout
+        while keys_[-1] not in got and time.monotonic() < deadline:
+            for k in keys_:
+                pub_s.put(k, b"\x00")
+            time.sleep(0.05)
+        time.sleep(0.1)  # the others, had they been let through, went first
+        _sub.undeclare()
+    return got
+
+
+def test_clients_log_in_over_tls_trusting_the_site_ca(fleet, tmp_path):
+    pki = make_pki(tmp_path / "pki", {"router-a": "127.0.0.1"})
+    other = make_pki(tmp_path / "other", {})
+    ep = f"tls/127.0.0.1:{free_port()}"
+    tls = {"root_ca_certificate": str(pki["ca"]), "listen_certificate": str(pki["router-a.pem"]),
+           "listen_private_key": str(pki["router-a.key"])}
+    _, creds = secure_router(fleet, tmp_path, listen=[ep], tls=tls)
+
+    def user(name: str, ca: Path) -> ZenohConfig:
+        return ZenohConfig(mode="client", connect=(ep,), user=name, password=creds[name], root_ca=str(ca))
+
+    got = _delivered(user(secure.WORLD_USER, pki["ca"]), user("robot1", pki["ca"]), [keys.gbest_key(0)])
+    assert keys.gbest_key(0) in got, "nothing arrived over TLS"
+    try:
+        open_session(user("robot1", other["ca"])).close()
+    except zenoh.ZError:
+        pass
+    else:
+        raise AssertionError("a client trusting another CA logged in to the router")
+
+
+def test_routers_link_over_tls_and_relay_only_for_the_certificate_they_named(fleet, tmp_path):
+    pki = make_pki(tmp_path / "pki", {"router-a": "127.0.0.1"})
+    creds = tmp_path / "credentials.txt"
+    creds.write_text(secure.make_credentials(3))
+    a_tls = f"tls/127.0.0.1:{free_port()}"
+    tls_a = {"root_ca_certificate": str(pki["ca"]), "listen_certificate": str(pki["router-a.pem"]),
+             "listen_private_key": str(pki["router-a.key"])}
+    a, pw = secure_router(fleet, tmp_path, name="router-a", listen=[f"tcp/127.0.0.1:{free_port()}", a_tls],
+                          tls=tls_a, creds=creds)
+    ca_only = {"root_ca_certificate": str(pki["ca"])}
+    b, _ = secure_router(fleet, tmp_path, name="router-b", connect=[a_tls], tls=ca_only, peers=["router-a"],
+                         creds=creds)
+    c, _ = secure_router(fleet, tmp_path, name="router-c", connect=[a_tls], tls=ca_only, peers=["router-x"],
+                         creds=creds)
+    world_on_a = as_user(a, pw, secure.WORLD_USER)
+    assert keys.FRAME in _delivered(as_user(b, pw, secure.OPERATOR_USER), world_on_a, [keys.FRAME], 15), \
+        "routers a and b did not link over TLS"
+    # c dialled a and a let it in (its router password is right), but a's certificate is
+    # not the one c names: c takes nothing from a.
+    assert not _delivered(as_user(c, pw, secure.OPERATOR_USER), world_on_a, [keys.FRAME], 3)
+
+
+def test_a_session_claiming_a_routers_zenoh_id_gets_no_router_rights(fleet, tmp_path):
+    pki = make_pki(tmp_path / "pki", {})
+    a_tls = f"tls/127.0.0.1:{free_port()}"  # router a is down: its id is free for the taking
+    b, pw = secure_router(fleet, tmp_path, connect=[a_tls], tls={"root_ca_certificate": str(pki["ca"])},
+                          peers=["router-a"])
+    spoof = zenoh_config(as_user(b, pw, "robot1"))
+    # The id main derived for the router at a_tls, and trusted with every right.
+    spoof.insert_json5("id", json.dumps("5" + hashlib.sha256(a_tls.encode()).hexdigest()[:31]))
+    got = _delivered(as_user(b, pw, secure.WORLD_USER), spoof, [keys.cmd_key(2), keys.FRAME, keys.cmd_key(1)])
+    assert got == {keys.cmd_key(1)}, got
+
+
+def test_a_router_that_dials_another_must_authenticate_it(tmp_path):
+    creds = tmp_path / "credentials.txt"
+    creds.write_text(secure.make_credentials(3))
+    for connect, tls, peers in ((["tcp/127.0.0.1:1"], {"root_ca_certificate": "ca.pem"}, ["router-a"]),
+                                (["tls/127.0.0.1:1"], None, ["router-a"]),
+                                (["tls/127.0.0.1:1"], {"root_ca_certificate": "ca.pem"}, [])):
+        with pytest.raises(ConfigError, match="must dial tls/"):
+            secure.router_config(3, str(creds), ["tcp/127.0.0.1:2"], connect, tls, peers)
