@@ -122,8 +122,41 @@ def read_toml(path: str | Path) -> Table:
             return Table(tomllib.load(fh), str(p))
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a TOML file") from None
+    except OSError as exc:  # permission, a device, ...
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    """A circular target area; with a path it is the moving target of Fig. 11."""
+
+    x: float
+    y: float
+    radius: float
+    path: tuple[tuple[float, float], ...] = ()  # waypoints after the start, cm
+    speed: float = 0.0  # cm/s along the path
+    trigger: float = const.TARGET_TRIGGER  # cm, a robot this close (centre to centre) starts it moving
+
+
+def load_targets(t: Table, width: float, height: float) -> tuple[TargetSpec, ...]:
+    """The `[[targets]]` of a scenario or arena file, every point inside the arena."""
+    out = []
+    for tt in t.tables("targets"):
+        tt.reject_unknown({"x", "y", "radius", "path", "speed", "trigger"})
+        spec = TargetSpec(tt.num("x"), tt.num("y"), tt.num("radius", const.TARGET_RADIUS, 1.0),
+                          tuple(tt.points("path")), tt.num("speed", 0.0, 0.0),
+                          tt.num("trigger", const.TARGET_TRIGGER, 0.0))
+        for i, (px, py) in enumerate(((spec.x, spec.y), *spec.path)):
+            if not (0 <= px <= width and 0 <= py <= height):
+                raise tt.fail("path" if i else "x", f"point ({px}, {py}) is outside the arena")
+        out.append(spec)
+    return tuple(out)
 
 
 @dataclass(frozen=True)

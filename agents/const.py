@@ -29,6 +29,7 @@ SENSOR_HALF_BEAM: Final = math.radians(22.5)  # rad
 SENSOR_LEFT: Final = 0b100
 SENSOR_FRONT: Final = 0b010
 SENSOR_RIGHT: Final = 0b001
+SENSOR_BITS: Final = (SENSOR_LEFT, SENSOR_FRONT, SENSOR_RIGHT)  # in SENSOR_ANGLES order
 
 REFLEX_PIVOT_SPEED: Final = 0.5 * V_MAX  # cm/s, each wheel, opposite senses
 REFLEX_SLOW_SPEED: Final = 0.3 * V_MAX  # cm/s, both wheels
@@ -65,6 +66,11 @@ SAMPLE_TIME: Final = 0.040  # s, H
 # --- The arena, paper Sect. 5.1 ----------------------------------------------
 ARENA_WIDTH: Final = 200.0  # cm
 ARENA_HEIGHT: Final = 150.0  # cm
+
+# --- Target areas (scenario and arena files) ---------------------------------
+TARGET_RADIUS: Final = 15.0  # cm, a target area's default radius
+TARGET_TRIGGER: Final = 15.0  # cm centre to centre, a robot this close starts a moving target
+POSE_MARGIN: Final = 10.0  # cm a pose may lie outside the walls (tracker noise) before it is wrong
 
 # --- Timing ------------------------------------------------------------------
 COMMAND_TIMEOUT: Final = 0.200  # s, a command older than this means stop (firmware watchdog too)

@@ -14,13 +14,13 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from agents import laws
+from agents import const, laws
 from agents.config import ControllerConfig
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_RANGE
 from agents.laws import Vec
 from agents.messages import GBest, Pose, Target
 
-SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
+SENSOR_BITS = const.SENSOR_BITS  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
 ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
 HEADING_STEP = math.pi / 16  # rad between the headings tried when the way is blocked

@@ -19,7 +19,7 @@ import msgpack
 from agents import const
 
 SCHEMA_VERSION = 1
-SENSOR_BITS_MAX = 0b111
+SENSOR_BITS_MAX = const.SENSOR_LEFT | const.SENSOR_FRONT | const.SENSOR_RIGHT
 # Stamps are seconds of simulated or wall time: never negative, and 2**32 s (year
 # 2106 as Unix time) is past any run. Beyond them a value can only be forged or
 # corrupt, and would overflow the sums and differences readers make of it.
@@ -43,7 +43,7 @@ class Limits:
     robots: int
     targets: int = 64
     # Poses may sit a little outside the walls (tracker noise); beyond this they are wrong.
-    margin: float = 10.0  # cm
+    margin: float = const.POSE_MARGIN  # cm
     v_max: float = const.V_MAX  # cm/s, no wheel command is faster (agents clamp to it)
 
     @property

@@ -78,6 +78,16 @@ class Fleet:
     def exited(self) -> list[tuple[str, int]]:
         return [(c.name, rc) for c in self.children.values() if (rc := c.proc.poll()) is not None]
 
+    def tail(self, name: str) -> str:
+        """The last line a child wrote to its log: usually why it died."""
+        if self.log_dir is None:
+            return ""
+        try:
+            lines = (self.log_dir / f"{name.replace('/', '-')}.log").read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return next((line.strip() for line in reversed(lines) if line.strip()), "")
+
     def signal(self, name: str, sig: int) -> None:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(self.children[name].proc.pid, sig)

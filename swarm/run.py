@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import sys
 import time
 from contextlib import ExitStack
@@ -44,6 +45,8 @@ def run(cfg: RunConfig) -> dict[str, Any]:
     if cfg.in_process:
         return _run_in_process(cfg, sc)
     port = cfg.port or free_port()
+    if cfg.port:
+        _check_free(port)
     endpoint = f"tcp/127.0.0.1:{port}"
     common = ["--connect", endpoint, "--mode", "client"]
     seed = ["--seed", str(sc.seed)]
@@ -73,10 +76,19 @@ def run(cfg: RunConfig) -> dict[str, Any]:
                 break
             crashed = sorted(n for n in done if n != "world")
             if crashed:
-                names = ", ".join(f"{n} (exit code {done[n]})" for n in crashed)
+                names = ", ".join(f"{n} (exit code {done[n]}: {fleet.tail(n) or 'no output'})" for n in crashed)
                 raise RunFailed(f"{names} died before the run ended; see {cfg.out}/logs")
             time.sleep(0.05)
     return dict(json.loads(summary_path.read_text()))
+
+
+def _check_free(port: int) -> None:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise RunFailed(f"cannot start the router on 127.0.0.1:{port}: {exc.strerror}; "
+                            "choose another --port, or leave it out for a free one") from None
 
 
 def _run_in_process(cfg: RunConfig, sc: Scenario) -> dict[str, Any]:

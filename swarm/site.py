@@ -16,6 +16,7 @@ from agents.config import ConfigError, Table, arena_limits, read_toml
 from agents.const import RESTART_BACKOFF_FIRST, RESTART_BACKOFF_MAX, RESTART_STEADY_AFTER
 from swarm import secure
 from swarm.launch import swarm_cmd
+from world.scenario import load_scenario
 
 SOURCES = ("world", "tracker", "none")
 CREDENTIALS_DIR = "credentials"  # in the run dir: <user>.txt, one line each, mode 0600
@@ -137,6 +138,8 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
         agent_file = _path(pose, "arena", base)
     else:
         agent_file = _path(pose, "scenario", base)
+    if src == "world":
+        load_scenario(_path(pose, "scenario", base))  # the whole scenario, before anything is written or started
     robots = arena_limits(read_toml(agent_file)).robots
     ids = [int(x) for x in ag.nums("ids", default=[float(i) for i in range(robots)])]
     for i in ids:

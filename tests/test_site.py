@@ -6,8 +6,10 @@ from __future__ import annotations
 import os
 import stat
 
+import pytest
 from deploykit import write_site
 
+from agents.config import ConfigError
 from swarm import secure
 from swarm.site import load_site
 from swarm.supervise import resume_note
@@ -48,3 +50,15 @@ def test_resuming_an_unfinished_run_is_said_and_fresh_starts_anew(tmp_path):
     assert (tmp_path / "world.ckpt").exists()
     assert resume_note(tmp_path, fresh=True) is None
     assert not (tmp_path / "world.ckpt").exists()
+
+
+def test_a_site_whose_scenario_cannot_run_fails_before_anything_starts(tmp_path):
+    from swarmkit import SCENARIOS
+
+    text = (SCENARIOS / "paper-2-one-target-obstacles.toml").read_text()
+    home = next(line for line in text.splitlines() if line.startswith("home"))
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + f"\n[[obstacles]]\nrect = {home.split('=', 1)[1].strip()}\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml: obstacles\[\d\]\.rect: .*overlaps the home region"):
+        load_site(write_site(tmp_path, scenario=bad))
+    assert not (tmp_path / "run").exists(), "files written for a site that cannot run"

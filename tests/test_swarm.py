@@ -160,3 +160,22 @@ def test_garbage_on_every_key_crashes_nobody(fleet, router, tmp_path):
     assert sum(dropped["world/0"].values()) > 0
     assert "swarm/frame" in dropped["agent/0"] and "swarm/gbest/0" in dropped["agent/0"]
     assert msgpack  # the garbage script uses it too
+
+
+def test_a_busy_port_is_the_message_not_see_logs(tmp_path):
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        router = subprocess.run(swarm_cmd("router", "--listen", f"tcp/127.0.0.1:{port}"), capture_output=True,
+                                text=True, timeout=60, check=False)
+        run = subprocess.run(swarm_cmd("run", str(SCENARIOS / "paper-1-one-target.toml"), "--out",
+                                       str(tmp_path / "out"), "--port", str(port)),
+                             capture_output=True, text=True, timeout=60, check=False)
+    assert router.returncode == 1
+    assert "Traceback" not in router.stderr and "Address already in use" in router.stderr, router.stderr
+    assert router.stderr.strip().count("\n") == 0, router.stderr
+    assert run.returncode == 1
+    assert f"127.0.0.1:{port}" in run.stderr and "Address already in use" in run.stderr, run.stderr

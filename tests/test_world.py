@@ -512,3 +512,53 @@ def test_the_five_paper_scenarios_have_the_papers_figures():
     moving = load_scenario(PAPER[4]).targets[0]
     assert (moving.speed, moving.trigger) == (3.0, 15.0)
     assert moving.path[-1] == (30.0, 25.0)
+
+
+# --- files that are not what they should be (issue 14, item 12) -----------------------
+
+def _not_utf8(tmp_path: Path) -> Path:
+    p = tmp_path / "latin1.toml"
+    p.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    return p
+
+
+def _a_directory(tmp_path: Path) -> Path:
+    p = tmp_path / "scenario.toml"
+    p.mkdir()
+    return p
+
+
+@pytest.mark.parametrize(("make", "reason"), [(_not_utf8, "not UTF-8"), (_a_directory, "is a directory")])
+def test_a_file_that_is_not_text_gives_one_line_and_exit_2(tmp_path, capsys, make, reason):
+    from swarm import cli
+
+    path = make(tmp_path)
+    with pytest.raises(ConfigError, match=reason):
+        load_scenario(path)
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and reason in err[0], err
+
+
+def test_an_unreadable_file_gives_one_line(tmp_path, monkeypatch):
+    # Tests may run as root, who reads any file: the refusal is the OS's, so stand in for it.
+    path = write(tmp_path, GOOD)
+
+    def refuse(self, *a, **k):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "open", refuse)
+    with pytest.raises(ConfigError, match=r"bad\.toml: cannot read: Permission denied"):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize(("rect", "reason"), [
+    ("[40.0, 30.0, 60.0, 60.0]", "overlaps the home region robots.home"),
+    ("[130.0, 80.0, 190.0, 140.0]", "covers the whole of target 0"),
+])
+def test_an_obstacle_that_would_sink_the_run_is_named_at_load(tmp_path, rect, reason):
+    path = write(tmp_path, GOOD.replace("rect = [110.0, 85.0, 125.0, 125.0]", f"rect = {rect}"))
+    with pytest.raises(ConfigError) as err:
+        load_scenario(path)
+    assert str(err.value).startswith(f"{path}: obstacles[1].rect: obstacle 1 "), err.value
+    assert reason in str(err.value)

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 
 from agents import const
-from agents.config import ConfigError, Table, read_toml
+from agents.config import ConfigError, Table, load_targets, read_toml
 from agents.messages import Limits, Target
 
 # A pose not seen for this long leaves the frames; until then it ages with its
@@ -113,11 +113,8 @@ def load_arena(path: str | Path) -> ArenaConfig:
     if count != len(robot_markers):
         raise rt.fail("count", f"is {count} but markers lists {len(robot_markers)} ids")
 
-    targets = []
-    for i, tt in enumerate(t.tables("targets")):
-        tt.reject_unknown({"x", "y", "radius", "path", "speed", "trigger"})
-        x, y = tt.num("x", lo=0.0, hi=width), tt.num("y", lo=0.0, hi=height)
-        targets.append(Target(i, x, y, tt.num("radius", 15.0, 1.0)))
+    # The same loader as scenarios'; the camera publishes where a target starts.
+    targets = [Target(i, spec.x, spec.y, spec.radius) for i, spec in enumerate(load_targets(t, width, height))]
 
     tr = t.table("tracker")
     tr.reject_unknown({"drop_after"})

@@ -25,6 +25,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.laws import wrap
+
 # cv2's stubs type arrays loosely (Mat | ndarray of any dtype); float64 arrays in practice.
 F64 = NDArray[Any]
 
@@ -173,5 +175,4 @@ def estimate_intrinsics(size: tuple[int, int], pixels: F64, arena: F64) -> Intri
     return Intrinsics(np.asarray(m, np.float64), np.zeros(5), size)
 
 
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+wrap_angle = wrap  # one definition, agents.laws

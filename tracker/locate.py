@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agents.const import POSE_MARGIN
 from agents.messages import Frame, Pose
 from tracker import geometry as g
 from tracker.arena import ArenaConfig
@@ -26,6 +27,7 @@ class Located:
     camera_rms: float  # px
     robots: dict[int, tuple[float, float, float]]  # robot -> x, y (cm), heading (rad)
     rejected: int  # robot markers seen but not used (outside the arena, duplicated)
+    trouble: str = ""  # with camera None: why the arena could not be placed, and what to do
 
 
 class Locator:
@@ -35,6 +37,7 @@ class Locator:
     def __init__(self, arena: ArenaConfig, intrinsics: g.Intrinsics | None) -> None:
         self.arena = arena
         self.intrinsics = intrinsics  # None: estimated from the first view of all fixed markers
+        self.calibrated = intrinsics is not None
         self.camera: g.CameraPose | None = None
         self._fixed = {c.id: g.marker_corners(c.x, c.y, arena.corner_size, c.heading, arena.corner_height)
                        for c in arena.corners}
@@ -61,13 +64,13 @@ class Locator:
         robots: dict[int, tuple[float, float, float]] = {}
         rejected = 0
         if self.camera is None or intr is None:
-            return Located(None, rms, robots, 0)
+            return Located(None, rms, robots, 0, self._trouble(len(fixed), rms))
         seen: dict[int, int] = {}
         for d in detections:
             robot = self._robot_of.get(d.id)
             if robot is not None:
                 seen[robot] = seen.get(robot, 0) + 1
-        m = 10.0  # cm beyond the walls: agents drop a whole frame with a pose further out
+        m = POSE_MARGIN  # cm beyond the walls: agents drop a whole frame with a pose further out
         for d in detections:
             robot = self._robot_of.get(d.id)
             if robot is None:
@@ -82,6 +85,19 @@ class Locator:
                 continue
             robots[robot] = (x, y, g.wrap_angle(heading + arena.heading_offset))
         return Located(self.camera, rms, robots, rejected)
+
+    def _trouble(self, seen: int, rms: float) -> str:
+        n = len(self._fixed)
+        if seen == n and rms > MAX_CAMERA_RMS:
+            fit = (f"all {n} fixed markers were found but their corners fit the camera model only to {rms:.1f} px "
+                   f"(limit {MAX_CAMERA_RMS:.0f} px)")
+            if self.calibrated:
+                return f"{fit}: check that the calibration is this camera's and the arena file's marker positions"
+            return (f"{fit}: the lens is too distorted for an uncalibrated camera; calibrate it (swarm tracker "
+                    "calibrate --camera ... --calibration camera.toml) and track with --calibration camera.toml")
+        need = n if self.intrinsics is None else 2
+        return (f"{seen} of {n} fixed markers seen ({need} needed"
+                + (" in one frame to estimate an uncalibrated camera" if self.intrinsics is None else "") + ")")
 
 
 @dataclass

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,7 +147,8 @@ class TrackerNode:
         self.frames = 0
         self.sightings = 0
         self.rejected = 0
-        self.no_arena = 0  # frames before the fixed markers gave a camera pose
+        self.no_arena = 0  # frames the arena could not be placed in (published without robots)
+        self.trouble = ""  # why, the last time
         self.busy = 0.0  # s wall spent detecting and locating
 
     def stats(self) -> Stats:
@@ -227,7 +229,8 @@ class TrackerNode:
         if located.camera is None:
             self.no_arena += 1
             if self.no_arena in (1, 100):
-                log.warning("fixed markers not seen well enough to place the arena (frame %d)", self.frames)
+                log.warning("cannot place the arena (frame %d): %s", self.frames, located.trouble)
+            self.trouble = located.trouble
         frame = self.book.frame(stamp, located.robots)
         publish(frame)
         self.frames += 1
@@ -240,5 +243,10 @@ class TrackerNode:
 
 
 def main(cfg: TrackerConfig) -> int:
-    TrackerNode(cfg).run(Stop().install())
+    node = TrackerNode(cfg)
+    node.run(Stop().install())
+    if node.frames and node.no_arena == node.frames:  # a whole video and not one robot placed: say so, fail
+        print(f"swarm tracker: the arena was placed in none of {node.frames} frames: {node.trouble}",
+              file=sys.stderr)
+        return 1
     return 0

@@ -6,22 +6,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents import const
-from agents.config import ConfigError, ControllerConfig, SharingConfig, Table, arena_limits, read_toml
+from agents.config import (
+    ConfigError,
+    ControllerConfig,
+    SharingConfig,
+    Table,
+    TargetSpec,
+    arena_limits,
+    load_targets,
+    read_toml,
+)
 from agents.messages import Limits
 
 CLOCKS = ("lockstep", "realtime")
-
-
-@dataclass(frozen=True)
-class TargetSpec:
-    """A circular target area; with a path it is the moving target of Fig. 11."""
-
-    x: float
-    y: float
-    radius: float
-    path: tuple[tuple[float, float], ...] = ()  # waypoints after the start, cm
-    speed: float = 0.0  # cm/s along the path
-    trigger: float = 15.0  # cm, a robot this close (centre to centre) starts it moving
 
 
 @dataclass(frozen=True)
@@ -64,6 +61,20 @@ def _rect(t: Table, key: str, limits: Limits) -> Rect:
     return Rect(x0, y0, x1, y1)
 
 
+def _check_obstacles(t: Table, obstacles: list[Rect], home: Rect, targets: tuple[TargetSpec, ...]) -> None:
+    """What would only show inside the world, after every process started: robots that
+    cannot be placed, a target no robot can enter."""
+    for i, (o, ot) in enumerate(zip(obstacles, t.tables("obstacles"), strict=True)):
+        if o.x0 < home.x1 and home.x0 < o.x1 and o.y0 < home.y1 and home.y0 < o.y1:
+            raise ot.fail("rect", f"obstacle {i} {[o.x0, o.y0, o.x1, o.y1]} overlaps the home region robots.home "
+                          f"{[home.x0, home.y0, home.x1, home.y1]}: robots start there")
+        for k, tg in enumerate(targets):
+            if o.x0 <= tg.x - tg.radius and tg.x + tg.radius <= o.x1 and o.y0 <= tg.y - tg.radius \
+                    and tg.y + tg.radius <= o.y1:
+                raise ot.fail("rect", f"obstacle {i} covers the whole of target {k} (targets[{k}]): "
+                              "no robot could reach it")
+
+
 def load_scenario(path: str | Path, seed: int | None = None, clock: str | None = None) -> Scenario:
     t = read_toml(path)
     t.reject_unknown({"name", "seed", "time_limit", "arena", "robots", "targets", "obstacles",
@@ -73,21 +84,14 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
     robots = t.table("robots")
     robots.reject_unknown({"count", "home", "min_spacing"})
     home = _rect(robots, "home", limits)
-    targets = []
-    for tt in t.tables("targets"):
-        tt.reject_unknown({"x", "y", "radius", "path", "speed", "trigger"})
-        spec = TargetSpec(tt.num("x"), tt.num("y"), tt.num("radius", 15.0, 1.0),
-                          tuple(tt.points("path")), tt.num("speed", 0.0, 0.0), tt.num("trigger", 15.0, 0.0))
-        for i, (px, py) in enumerate(((spec.x, spec.y), *spec.path)):
-            if not (0 <= px <= limits.width and 0 <= py <= limits.height):
-                raise tt.fail("path" if i else "x", f"point ({px}, {py}) is outside the arena")
-        targets.append(spec)
+    targets = load_targets(t, limits.width, limits.height)
     if not targets:
         raise t.fail("targets", "at least one [[targets]] is required")
     obstacles = []
     for ot in t.tables("obstacles"):
         ot.reject_unknown({"rect"})
         obstacles.append(_rect(ot, "rect", limits))
+    _check_obstacles(t, obstacles, home, targets)
     clk = t.table("clock")
     clk.reject_unknown({"mode", "step", "lockstep_timeout", "command_timeout"})
     return Scenario(
@@ -97,7 +101,7 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         limits=limits,
         home=home,
         min_spacing=robots.num("min_spacing", 12.0, const.ROBOT_DIAMETER),
-        targets=tuple(targets),
+        targets=targets,
         obstacles=tuple(obstacles),
         controller=ControllerConfig.from_table(t.table("controller")),
         time_limit=t.num("time_limit", 300.0, 1.0),
@@ -109,4 +113,4 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
     )
 
 
-__all__ = ["ConfigError", "Rect", "Scenario", "TargetSpec", "load_scenario"]
+__all__ = ["ConfigError", "Rect", "Scenario", "TargetSpec", "load_scenario"]  # TargetSpec: agents.config

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from agents import laws
+from agents import const, laws
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
 from agents.messages import Pose, Target
 from world.scenario import Rect, Scenario, TargetSpec
@@ -57,7 +57,7 @@ def near_pairs(xy: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     i, j = i[keep], j[keep]
     srt = np.lexsort((j, i))
     return i[srt], j[srt]
-SENSOR_WEIGHTS = (0b100, 0b010, 0b001)  # left, front, right, as in SENSOR_ANGLES
+SENSOR_WEIGHTS = const.SENSOR_BITS  # left, front, right, as in SENSOR_ANGLES
 
 
 def start_positions(sc: Scenario, rng: np.random.Generator) -> np.ndarray:

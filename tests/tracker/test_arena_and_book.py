@@ -75,3 +75,21 @@ def test_locator_rejects_duplicates_and_markers_outside_the_arena():
     again = loc.locate([robot(10, 41, 50)], intr.size)
     assert again.robots[0][0] == pytest.approx(41.0, abs=1e-6)
     assert Locator(a, intr).locate([robot(10, 41, 50)], intr.size).camera is None
+
+
+def test_a_lens_too_distorted_to_place_says_calibrate():
+    # Every fixed marker found, through a strongly barrel-distorted lens, with no calibration:
+    # the estimated pinhole model cannot fit the corners (issue 14, item 13).
+    a = arena(8.0)
+    k = np.array([[1400.0, 0, 959.5], [0, 1400.0, 539.5], [0, 0, 1]])
+    bent = g.Intrinsics(k, np.array([-0.45, 0.25, 0.0, 0.0, 0.0]), (1920, 1080))
+    cam = g.CameraPose.look_at(np.array([100.0, 75.0, 250.0]), np.array([100.0, 75.0, 0.0]))
+    fixed = [Detection(c.id, g.project(bent, cam, g.marker_corners(c.x, c.y, a.corner_size, c.heading)))
+             for c in a.corners]
+    got = Locator(a, None).locate(fixed, bent.size)
+    assert got.camera is None
+    assert got.camera_rms > 3.0
+    assert f"all {len(a.corners)} fixed markers" in got.trouble and "swarm tracker calibrate" in got.trouble
+    # Too few markers is another trouble, and says so.
+    few = Locator(a, None).locate(fixed[:1], bent.size)
+    assert few.camera is None and f"1 of {len(a.corners)} fixed markers" in few.trouble
