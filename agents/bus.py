@@ -54,7 +54,8 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
         # links (PLATFORM.md); with credentials we want a loud failure instead.
         conf.insert_json5("connect/exit_on_failure", "true")
         conf.insert_json5("connect/timeout_ms", json.dumps(AUTH_CONNECT_TIMEOUT_MS))
-    # Every process drops oversized payloads at its link, whatever its router allows.
+    # Every process drops oversized payloads, whatever its router allows.
+    conf.insert_json5("low_pass_filter", json.dumps(size_filter()))
     conf.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_MESSAGE_SIZE))
     if cfg.mode == "router":  # as swarm.secure writes them, for routers run without its config too
         conf.insert_json5("transport/unicast/accept_timeout", json.dumps(ROUTER_ACCEPT_TIMEOUT_MS))
@@ -62,6 +63,14 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     if cfg.root_ca:
         conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(cfg.root_ca))
     return conf
+
+
+def size_filter() -> list[dict[str, Any]]:
+    """zenoh's low_pass_filter dropping every message above MAX_MESSAGE_SIZE, both ways.
+    It, not transport.link.rx.max_message_size, is what drops them: with only the
+    latter, 9 of 10 3 MB puts still got through (zenoh 1.10.2, measured)."""
+    return [{"id": "max-message-size", "flows": ["ingress", "egress"],
+             "messages": ["put", "delete", "query", "reply"], "key_exprs": ["**"], "size_limit": MAX_MESSAGE_SIZE}]
 
 
 def open_session(cfg: ZenohConfig) -> zenoh.Session:

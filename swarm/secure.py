@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import const, keys
+from agents.bus import size_filter
 from agents.config import ConfigError
 
 WORLD_USER = "world"
@@ -151,9 +152,10 @@ def router_config(robots: int, dictionary_file: str, listen: list[str], connect:
             # and the queue is deep (issue 14: 100 idle connections locked every login out).
             "unicast": {"accept_timeout": const.ROUTER_ACCEPT_TIMEOUT_MS,
                         "accept_pending": const.ROUTER_ACCEPT_PENDING},
-            # Oversized payloads are dropped at the link, not relayed and kept.
             "link": {"rx": {"max_message_size": const.MAX_MESSAGE_SIZE}},
         },
+        # Oversized payloads are dropped, not relayed (agents.bus.size_filter).
+        "low_pass_filter": size_filter(),
         "access_control": acl,
     }
     if tls:

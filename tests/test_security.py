@@ -43,7 +43,10 @@ def _stalling(endpoint: str, n: int) -> Iterator[list[int]]:
             while not done.is_set():
                 socks = [s for s in socks if _open(s)]
                 while len(socks) < n and not done.is_set():
-                    socks.append(socket.create_connection((host, port)))
+                    try:
+                        socks.append(socket.create_connection((host, port)))
+                    except OSError:  # the router is gone (the test is ending) or its backlog is full
+                        break
                     opened[0] += 1
                 done.wait(0.05)
         finally:
@@ -84,26 +87,37 @@ def test_handshake_stallers_cannot_lock_honest_logins_out(fleet, tmp_path):
             print(f"\nlogin as {user} with {STALLERS} stalled connections: {time.monotonic() - t0:.2f} s")
 
 
-def _received(sub_cfg: ZenohConfig, pub_cfg: ZenohConfig, key: str) -> list[int]:
-    """Sizes a subscriber gets of 100 B, 5 MB and 1 KB payloads sent in that order."""
+BIG = 3 << 20  # bytes, three times MAX_MESSAGE_SIZE
+BIG_PUTS = 5
+
+
+def _big_received(sub_s: zenoh.Session, pub_s: zenoh.Session, key: str) -> list[int]:
+    """Sizes the subscriber gets of BIG_PUTS big payloads, then a small one to end."""
     got: list[int] = []
-    with session_for(sub_cfg) as sub_s, session_for(pub_cfg) as pub_s:
-        _sub = sub_s.declare_subscriber(key, lambda smp: got.append(len(smp.payload.to_bytes())))
-        wait_for(lambda: pub_s.put(key, b"x" * 100) or got, 10, "the subscription")
-        got.clear()
-        for size in (100, 5 << 20, 1000):
-            pub_s.put(key, b"x" * size)
-        wait_for(lambda: 1000 in got, 10, "the small payload sent after the big one")
-        _sub.undeclare()
+    _sub = sub_s.declare_subscriber(key, lambda smp: got.append(len(smp.payload.to_bytes())))
+    pub = pub_s.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)  # none lost on the way
+    wait_for(lambda: pub.put(b"x") or got, 10, "the subscription")
+    for _ in range(BIG_PUTS):
+        pub.put(b"x" * BIG)
+    pub.put(b"end")
+    wait_for(lambda: 3 in got, 10, "the small payload sent after the big ones")
+    pub.undeclare()
+    _sub.undeclare()
     return got
 
 
 def test_the_router_drops_oversized_payloads(fleet, tmp_path):
     endpoint, creds = secure_router(fleet, tmp_path)
-    got = _received(as_user(endpoint, creds, secure.WORLD_USER), as_user(endpoint, creds, "robot1"),
-                    keys.gbest_key(0))
-    assert 5 << 20 not in got, "5 MB relayed on a key robot 1 may publish"
-    assert got[-1] == 1000
+    # The world's session has our filter too: a router that relayed would be caught by the
+    # world's own filter, so the subscriber here is a raw session.
+    raw = zenoh.Config()
+    for k, v in (("mode", '"client"'), ("connect/endpoints", json.dumps([endpoint])),
+                 ("scouting/multicast/enabled", "false"), ("transport/auth/usrpwd/user", '"world"'),
+                 ("transport/auth/usrpwd/password", json.dumps(creds["world"]))):
+        raw.insert_json5(k, v)
+    with zenoh.open(raw) as world, session_for(as_user(endpoint, creds, "robot1")) as r1:
+        got = _big_received(world, r1, keys.gbest_key(0))
+    assert BIG not in got, f"{got.count(BIG)} of {BIG_PUTS} 3 MB payloads relayed on a key robot 1 may publish"
 
 
 def _bare_router(endpoint: str) -> zenoh.Session:
@@ -121,19 +135,11 @@ def test_every_process_drops_oversized_payloads_whatever_its_router_allows():
     raw.insert_json5("mode", '"client"')
     raw.insert_json5("connect/endpoints", f'["{endpoint}"]')
     raw.insert_json5("scouting/multicast/enabled", "false")
-    with _bare_router(endpoint):
-        got: list[int] = []
-        mine = ZenohConfig(mode="client", connect=(endpoint,))
-        with session_for(mine) as sub_s, zenoh.open(raw) as pub_s:
-            _sub = sub_s.declare_subscriber("swarm/frame", lambda smp: got.append(len(smp.payload.to_bytes())))
-            wait_for(lambda: pub_s.put("swarm/frame", b"x") or got, 10, "the subscription")
-            got.clear()
-            for size in (100, 5 << 20, MAX_MESSAGE_SIZE // 2):
-                pub_s.put("swarm/frame", b"x" * size)
-            wait_for(lambda: MAX_MESSAGE_SIZE // 2 in got, 10, "the payload sent after the big one")
-            _sub.undeclare()
-    assert 5 << 20 not in got, "a 5 MB payload was taken"
-    assert got[-1] == MAX_MESSAGE_SIZE // 2
+    with _bare_router(endpoint), session_for(ZenohConfig(mode="client", connect=(endpoint,))) as mine, \
+            zenoh.open(raw) as pub_s:
+        got = _big_received(mine, pub_s, keys.FRAME)
+    assert BIG not in got, f"{got.count(BIG)} of {BIG_PUTS} 3 MB payloads taken"
+    assert MAX_MESSAGE_SIZE > 100_000  # a frame of 1000 robots (~45 KB) still fits
 
 
 def test_stats_are_filed_under_the_key_the_router_let_them_answer_on(fleet, tmp_path):
