@@ -32,6 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from agents.config import ConfigError, read_toml
 
 MODES = ("zenoh", "in-process")
@@ -150,39 +152,9 @@ def scenario_data(sw: Sweep, trial: Trial) -> dict[str, Any]:
     return data
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ConfigError(f"{v} cannot be written to TOML")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string is a valid TOML basic string
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ConfigError(f"cannot write {type(v).__name__} to TOML")
-
-
-def dump_toml(data: dict[str, Any], prefix: str = "") -> str:
-    """Enough TOML for scenario files: scalars, arrays, tables, arrays of tables."""
-    lines: list[str] = []
-    tables: list[tuple[str, Any]] = []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.extend((k, [x]) for x in v)
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        if isinstance(v, list):
-            out += f"\n[[{name}]]\n" + dump_toml(v[0], f"{name}.")
-        else:
-            out += f"\n[{name}]\n" + dump_toml(v, f"{name}.")
-    return out
+def dump_toml(data: dict[str, Any]) -> str:
+    """A scenario as TOML text (tomli-w); tomllib reads it back to the same data."""
+    return tomli_w.dumps(data)
 
 
 def row(trial: Trial, summary: dict[str, Any]) -> dict[str, Any]:
