@@ -169,6 +169,8 @@ def test_pose_source_restarted_mid_run(fleet, tmp_path):
     _complete(s_)
     assert s_["resumed_at_s"], "the restarted world started afresh instead of resuming"
     assert s_["resumed_at_s"][0] > 2.0
+    up_out = (fleet.log_dir / "up.log").read_text()
+    assert "robots reached" in up_out, f"swarm up did not print the run's summary: {up_out[-500:]}"
 
 
 def test_frozen_agent_stops_its_robot_and_the_rest_finish(fleet, tmp_path):
