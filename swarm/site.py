@@ -9,6 +9,7 @@ process holding only that process's own line (the router alone reads them all).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,24 +99,29 @@ def own_credentials(creds: Path, users: list[str], out_dir: Path) -> dict[str, P
     return files
 
 
-def load_site(path: Path, run_dir: Path | None = None) -> Site:
-    t = read_toml(path)
-    base = path.resolve().parent
-    t.reject_unknown({"name", "run_dir", "router", "security", "pose", "gateway", "agents", "supervise"})
-    rd = run_dir.resolve() if run_dir else _path(t, "run_dir", base, "run")
+@dataclass(frozen=True)
+class _Routing:
+    """The [router] and [security] tables, checked together."""
 
+    listen: list[str]
+    connect: list[str]
+    peers: list[str]
+    tls: dict[str, str] | None
+    tls_ca: str
+    creds: Path | None
+
+
+def _routing(t: Table, base: Path) -> _Routing:
     rt = t.table("router")
     rt.reject_unknown({"listen", "connect", "certificate", "private_key", "peers"})
     listen = _strings(rt, "listen", ["tcp/127.0.0.1:7447"])
     if not listen:
         raise rt.fail("listen", "needs at least one endpoint")
     connect = _strings(rt, "connect", [])
-
     sec = t.table("security")
     sec.reject_unknown({"credentials", "tls_ca"})
     creds = _path(sec, "credentials", base) if sec.has("credentials") else None
     tls_ca = str(_path(sec, "tls_ca", base)) if sec.has("tls_ca") else ""
-    tls = _router_tls(rt, base, listen, tls_ca)
     peers = _strings(rt, "peers", [])
     if creds is not None and connect:
         if any(not e.startswith("tls/") for e in connect):
@@ -126,18 +132,60 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
                            "certificate")
         if not peers:
             raise rt.fail("peers", "is required with router.connect: the certificate names of the routers dialled")
+    return _Routing(listen, connect, peers, _router_tls(rt, base, listen, tls_ca), tls_ca, creds)
+
+
+def _agent_file(t: Table, src: str, base: Path) -> Path:
+    """Where agents read arena, robot count and controller."""
+    ag, pose = t.table("agents"), t.table("pose")
+    if ag.has("scenario"):
+        return _path(ag, "scenario", base)
+    if src == "tracker" or (src == "none" and pose.has("arena")):
+        return _path(pose, "arena", base)
+    return _path(pose, "scenario", base)
+
+
+def _pose_source(pose: Table, src: str, base: Path, rd: Path, seed: int | None, wait_agents: int | None,
+                 joins: Callable[[str], list[str]]) -> list[ProcSpec]:
+    if src == "world":
+        argv = ["world", str(_path(pose, "scenario", base)), "--out", str(rd / "world"),
+                "--checkpoint", str(rd / "world.ckpt")]
+        if seed is not None:
+            argv += ["--seed", str(seed)]
+        if pose.has("clock"):
+            argv.append("--" + pose.text("clock", choices=("lockstep", "realtime")))
+        if wait_agents is not None:
+            argv += ["--wait-agents", str(wait_agents)]
+        return [ProcSpec("world", tuple(swarm_cmd(*argv, *joins(secure.WORLD_USER))), ends_run=True)]
+    if src == "tracker":
+        argv = ["tracker", "--camera", pose.text("camera"), "--arena", str(_path(pose, "arena", base))]
+        if pose.has("calibration"):
+            argv += ["--calibration", str(_path(pose, "calibration", base))]
+        return [ProcSpec("tracker", tuple(swarm_cmd(*argv, *joins(secure.TRACKER_USER))))]
+    return []
+
+
+def _backoff(t: Table) -> Backoff:
+    sv = t.table("supervise")
+    sv.reject_unknown({"backoff_first", "backoff_max", "steady_after"})
+    d = Backoff()
+    return Backoff(sv.num("backoff_first", d.first, 0.0), sv.num("backoff_max", d.most, 0.0),
+                   sv.num("steady_after", d.steady_after, 0.0))
+
+
+def load_site(path: Path, run_dir: Path | None = None) -> Site:
+    t = read_toml(path)
+    base = path.resolve().parent
+    t.reject_unknown({"name", "run_dir", "router", "security", "pose", "gateway", "agents", "supervise"})
+    rd = run_dir.resolve() if run_dir else _path(t, "run_dir", base, "run")
+    net = _routing(t, base)
 
     pose = t.table("pose")
     pose.reject_unknown({"source", "scenario", "seed", "clock", "camera", "arena", "calibration"})
     src = pose.text("source", "world", SOURCES)
     ag = t.table("agents")
     ag.reject_unknown({"ids", "scenario", "seed"})
-    if ag.has("scenario"):
-        agent_file = _path(ag, "scenario", base)
-    elif src == "tracker" or (src == "none" and pose.has("arena")):
-        agent_file = _path(pose, "arena", base)
-    else:
-        agent_file = _path(pose, "scenario", base)
+    agent_file = _agent_file(t, src, base)
     if src == "world":
         load_scenario(_path(pose, "scenario", base))  # the whole scenario, before anything is written or started
     robots = arena_limits(read_toml(agent_file)).robots
@@ -146,46 +194,31 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
         if not 0 <= i < robots:
             raise ag.fail("ids", f"robot {i} is not below the {robots} robots of {agent_file}")
     seed = ag.whole("seed") if ag.has("seed") else pose.whole("seed") if pose.has("seed") else None
+    backoff = _backoff(t)
+    gw = t.table("gateway")
+    gw.reject_unknown({"port", "robots"})
 
-    ep = _local(listen[0])
+    ep = _local(net.listen[0])
     users = [*(secure.robot_user(i) for i in ids), secure.OPERATOR_USER,
              {"world": secure.WORLD_USER, "tracker": secure.TRACKER_USER}.get(src, ""),
              secure.GATEWAY_USER if t.has("gateway") else ""]
-    own = own_credentials(creds, [u for u in users if u], rd / CREDENTIALS_DIR) if creds is not None else {}
+    own = own_credentials(net.creds, [u for u in users if u], rd / CREDENTIALS_DIR) if net.creds else {}
 
     def joins(user: str) -> list[str]:
         out = ["--mode", "client", "--connect", ep]
-        if creds is not None:
+        if own:
             out += ["--user", user, "--credentials", str(own[user])]
-        if tls_ca:
-            out += ["--tls-ca", tls_ca]
+        if net.tls_ca:
+            out += ["--tls-ca", net.tls_ca]
         return out
 
-    if creds is not None:
-        conf = rd / "router.json5"
-        router = ProcSpec("router", tuple(swarm_cmd("router", "--config", str(conf))))
+    if net.creds is not None:
+        router = ProcSpec("router", tuple(swarm_cmd("router", "--config", str(rd / "router.json5"))))
     else:
-        router = ProcSpec("router", tuple(swarm_cmd("router", *(a for e in listen for a in ("--listen", e)),
-                                                    *(a for e in connect for a in ("--connect", e)))))
-    procs: list[ProcSpec] = []
-    if src == "world":
-        scen = _path(pose, "scenario", base)
-        argv = ["world", str(scen), "--out", str(rd / "world"), "--checkpoint", str(rd / "world.ckpt")]
-        if seed is not None:
-            argv += ["--seed", str(seed)]
-        if pose.has("clock"):
-            argv.append("--" + pose.text("clock", choices=("lockstep", "realtime")))
-        if len(ids) < robots:
-            argv += ["--wait-agents", str(robots)]
-        procs.append(ProcSpec("world", tuple(swarm_cmd(*argv, *joins(secure.WORLD_USER))), ends_run=True))
-    elif src == "tracker":
-        argv = ["tracker", "--camera", pose.text("camera"), "--arena", str(_path(pose, "arena", base))]
-        if pose.has("calibration"):
-            argv += ["--calibration", str(_path(pose, "calibration", base))]
-        procs.append(ProcSpec("tracker", tuple(swarm_cmd(*argv, *joins(secure.TRACKER_USER)))))
+        router = ProcSpec("router", tuple(swarm_cmd("router", *(a for e in net.listen for a in ("--listen", e)),
+                                                    *(a for e in net.connect for a in ("--connect", e)))))
+    procs = _pose_source(pose, src, base, rd, seed, robots if len(ids) < robots else None, joins)
     if t.has("gateway"):
-        gw = t.table("gateway")
-        gw.reject_unknown({"port", "robots"})
         procs.append(ProcSpec("gateway", tuple(swarm_cmd(
             "gateway", "--port", gw.text("port"), "--robots", str(_path(gw, "robots", base)),
             *joins(secure.GATEWAY_USER)))))
@@ -195,15 +228,9 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
             argv += ["--seed", str(seed)]
         procs.append(ProcSpec(f"agent/{i}", tuple(swarm_cmd(*argv, *joins(secure.robot_user(i))))))
 
-    sv = t.table("supervise")
-    sv.reject_unknown({"backoff_first", "backoff_max", "steady_after"})
-    d = Backoff()
-    backoff = Backoff(sv.num("backoff_first", d.first, 0.0), sv.num("backoff_max", d.most, 0.0),
-                      sv.num("steady_after", d.steady_after, 0.0))
-    operator = (secure.OPERATOR_USER, str(own[secure.OPERATOR_USER])) if creds is not None else None
-    site = Site(path.resolve(), rd, ep, router, tuple(procs), backoff, operator)
-    if creds is not None:
+    operator = (secure.OPERATOR_USER, str(own[secure.OPERATOR_USER])) if own else None
+    if net.creds is not None:
         # Written here, not in `up`, so a bad credentials file fails before anything starts.
-        (rd / "router.json5").write_text(secure.render(secure.router_config(robots, str(creds), listen, connect,
-                                                                            tls, peers)))
-    return site
+        conf = secure.router_config(robots, str(net.creds), net.listen, net.connect, net.tls, net.peers)
+        (rd / "router.json5").write_text(secure.render(conf))
+    return Site(path.resolve(), rd, ep, router, tuple(procs), backoff, operator)
