@@ -1,6 +1,7 @@
 """Attacks on a secured router, against a reference router with zenoh's defaults, in one run.
 
     nice -n 10 .venv/bin/python bench/attacks.py [--stallers 100 300 1000] [--big-mb 10] [--big-count 10]
+                                                 [--rounds 4000]
 
 Both routers carry the generated access control and usrpwd (swarm.secure). The
 reference keeps zenoh's defaults for what issue 14 found open: a 10 s handshake
@@ -11,14 +12,19 @@ Lockout: N TCP connections that never speak, each reopened once the router drops
 it; then an honest robot login (agents.bus.open_session, with its retries) is
 timed. Oversized: robot 1 puts big payloads on its gBest key; the world's
 subscriber counts what arrives, and the router's RSS is read before and after.
+Cost of the size filter: the median ping-pong round trip (100 B, client -> router
+-> client and back) with and without it in all three sessions, two set-ups pinged
+alternately so that both see the same load.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -30,7 +36,7 @@ from deploykit import as_user  # noqa: E402
 from test_security import _stalling  # noqa: E402
 
 from agents import keys  # noqa: E402
-from agents.bus import open_session  # noqa: E402
+from agents.bus import open_session, size_filter  # noqa: E402
 from swarm import secure  # noqa: E402
 from swarm.launch import Fleet, free_port, wait_port  # noqa: E402
 
@@ -114,11 +120,64 @@ def oversized(fleet: Fleet, d: Path, reference: bool, mb: int, count: int) -> tu
     return sum(1 for n in got if n > 3), before, after
 
 
+def _plain(mode: str, ep: str, filtered: bool) -> zenoh.Config:
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints" if mode == "router" else "connect/endpoints", json.dumps([ep]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    if filtered:
+        c.insert_json5("low_pass_filter", json.dumps(size_filter()))
+    return c
+
+
+class _Echo:
+    """A router and two clients, one echoing what the other sends."""
+
+    def __init__(self, filtered: bool) -> None:
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        self.sessions = [zenoh.open(_plain("router", ep, filtered)), zenoh.open(_plain("client", ep, filtered)),
+                         zenoh.open(_plain("client", ep, filtered))]
+        _, a, b = self.sessions
+        self.a, self.back = a, threading.Event()
+        self.subs = [b.declare_subscriber("bench/ping", lambda s: b.put("bench/pong", s.payload.to_bytes())),
+                     a.declare_subscriber("bench/pong", lambda s: self.back.set())]
+
+    def once(self) -> float | None:
+        self.back.clear()
+        t0 = time.perf_counter()
+        self.a.put("bench/ping", b"x" * 100)
+        return time.perf_counter() - t0 if self.back.wait(1.0) else None
+
+    def close(self) -> None:
+        for sub in self.subs:
+            sub.undeclare()
+        for s in reversed(self.sessions):
+            s.close()
+
+
+def filter_cost(rounds: int) -> tuple[float, float]:
+    """Median round trips (us) without and with the size filter, the two set-ups
+    pinged alternately so that both see the same moments of machine load."""
+    plain, filtered = _Echo(False), _Echo(True)
+    try:
+        time.sleep(0.5)
+        out: tuple[list[float], list[float]] = ([], [])
+        for _ in range(rounds):
+            for rtts, echo in zip(out, (plain, filtered), strict=True):
+                if (t := echo.once()) is not None:
+                    rtts.append(t)
+        return statistics.median(out[0]) * 1e6, statistics.median(out[1]) * 1e6
+    finally:
+        plain.close()
+        filtered.close()
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--stallers", type=int, nargs="+", default=[100, 300, 1000])
     p.add_argument("--big-mb", type=int, default=10)
     p.add_argument("--big-count", type=int, default=10)
+    p.add_argument("--rounds", type=int, default=4000, help="size filter cost: ping-pongs with and without")
     a = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp, Fleet() as fleet:
         d = Path(tmp)
@@ -133,7 +192,10 @@ def main() -> None:
             n, before, after = oversized(fleet, d, ref, a.big_mb, a.big_count)
             print(f"| {'zenoh defaults' if ref else 'ours'} | {n} of {a.big_count} | "
                   f"{before:.0f} -> {after:.0f} MB |", flush=True)
-
+        print()
+        off, on = filter_cost(a.rounds)
+        print(f"size filter cost: {a.rounds} alternated ping-pongs each, p50 without {off:.0f} us, with {on:.0f} us, "
+              f"ratio {on / off:.2f}")
 
 if __name__ == "__main__":
     main()
