@@ -32,8 +32,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 import zenoh  # noqa: E402
-from deploykit import as_user  # noqa: E402
-from test_security import _stalling  # noqa: E402
+from deploykit import as_user, stalling  # noqa: E402
 
 from agents import keys  # noqa: E402
 from agents.bus import open_session, size_filter  # noqa: E402
@@ -84,7 +83,7 @@ def raw_client(ep: str, user: str, creds: dict[str, str]) -> zenoh.Config:
 
 def lockout(fleet: Fleet, d: Path, reference: bool, stallers: int) -> str:
     ep, creds, _ = start_router(fleet, d, f"lock-{reference}-{stallers}", reference)
-    with _stalling(ep, stallers):
+    with stalling(ep, stallers):
         t0 = time.monotonic()
         try:
             open_session(as_user(ep, creds, "robot1")).close()

@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import json
 import shutil
+import socket
 import subprocess
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import zenoh
@@ -17,7 +21,7 @@ from agents.bus import session_for
 from agents.config import ZenohConfig
 from agents.messages import Frame
 from swarm import secure
-from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
+from swarm.launch import Fleet, free_port, host_port, swarm_cmd, wait_port
 
 PAPER1 = SCENARIOS / "paper-1-one-target.toml"
 SEED = 5
@@ -51,6 +55,53 @@ def write_site(d: Path, *, port: int | None = None, secure_: bool = True, clock:
     path = d / "site.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+@contextmanager
+def stalling(endpoint: str, n: int) -> Iterator[list[int]]:
+    """n TCP connections that never say a word, each reopened as soon as the router
+    drops it, for as long as the block runs. Yields [connections opened]."""
+    host, port = host_port(endpoint)
+    done, opened = threading.Event(), [0]
+
+    def hold() -> None:
+        socks: list[socket.socket] = []
+        try:
+            while not done.is_set():
+                socks = [s for s in socks if _still_open(s)]
+                while len(socks) < n and not done.is_set():
+                    try:
+                        socks.append(socket.create_connection((host, port)))
+                    except OSError:  # the router is gone (the test is ending) or its backlog is full
+                        break
+                    opened[0] += 1
+                done.wait(0.05)
+        finally:
+            for s in socks:
+                s.close()
+
+    t = threading.Thread(target=hold, daemon=True)
+    t.start()
+    try:
+        wait_for(lambda: opened[0] >= n, 10, f"{n} stalled connections")
+        yield opened
+    finally:
+        done.set()
+        t.join(5)
+
+
+def _still_open(s: socket.socket) -> bool:
+    """False once the router has closed it (then it is closed here too)."""
+    s.setblocking(False)
+    try:
+        gone = s.recv(1) == b""
+    except BlockingIOError:
+        gone = False
+    except OSError:
+        gone = True
+    if gone:
+        s.close()
+    return not gone
 
 
 def make_pki(d: Path, names: dict[str, str]) -> dict[str, Path]:
@@ -154,6 +205,5 @@ def summary(run_dir: Path) -> dict:
 def wait_done(fleet: Fleet, name: str = "up", timeout: float = 120) -> int:
     return fleet.children[name].proc.wait(timeout=timeout)
 
-
-__all__ = ["PAPER1", "ROOT", "SEED", "Watch", "operator", "session_for", "start_up", "state", "summary",
-           "wait_done", "write_site"]
+__all__ = ["PAPER1", "ROOT", "SEED", "Watch", "as_user", "make_pki", "operator", "secure_router", "session_for",
+           "stalling", "start_up", "state", "summary", "wait_done", "write_site"]

@@ -6,16 +6,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import socket
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 import zenoh
-from deploykit import as_user, make_pki, secure_router
+from deploykit import as_user, make_pki, secure_router, stalling
 from swarmkit import wait_for
 
 from agents import keys
@@ -24,62 +20,15 @@ from agents.config import ConfigError, ZenohConfig
 from agents.const import MAX_MESSAGE_SIZE
 from agents.messages import Stats
 from swarm import secure
-from swarm.launch import free_port, host_port
+from swarm.launch import free_port
 from swarm.status import survey
 
 STALLERS = 300  # idle TCP connections; zenoh's default pending-login limit is 100
 
 
-@contextmanager
-def _stalling(endpoint: str, n: int) -> Iterator[list[int]]:
-    """n TCP connections that never say a word, each reopened as soon as the router
-    drops it, for as long as the block runs. Yields [connections opened]."""
-    host, port = host_port(endpoint)
-    done, opened = threading.Event(), [0]
-
-    def hold() -> None:
-        socks: list[socket.socket] = []
-        try:
-            while not done.is_set():
-                socks = [s for s in socks if _open(s)]
-                while len(socks) < n and not done.is_set():
-                    try:
-                        socks.append(socket.create_connection((host, port)))
-                    except OSError:  # the router is gone (the test is ending) or its backlog is full
-                        break
-                    opened[0] += 1
-                done.wait(0.05)
-        finally:
-            for s in socks:
-                s.close()
-
-    t = threading.Thread(target=hold, daemon=True)
-    t.start()
-    try:
-        wait_for(lambda: opened[0] >= n, 10, f"{n} stalled connections")
-        yield opened
-    finally:
-        done.set()
-        t.join(5)
-
-
-def _open(s: socket.socket) -> bool:
-    """False once the router has closed it (then it is closed here too)."""
-    s.setblocking(False)
-    try:
-        gone = s.recv(1) == b""
-    except BlockingIOError:
-        gone = False
-    except OSError:
-        gone = True
-    if gone:
-        s.close()
-    return not gone
-
-
 def test_handshake_stallers_cannot_lock_honest_logins_out(fleet, tmp_path):
     endpoint, creds = secure_router(fleet, tmp_path)
-    with _stalling(endpoint, STALLERS):
+    with stalling(endpoint, STALLERS):
         for user in ("robot1", "robot2", secure.WORLD_USER):  # as a restarted agent would, more than once
             t0 = time.monotonic()
             with session_for(as_user(endpoint, creds, user)) as s:
