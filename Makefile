@@ -1,6 +1,6 @@
 # Two commands do everything on a fresh machine: `make demo` and `make test`.
 PY := .venv/bin/python
-APT_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config
+APT_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config chromium chromium-driver
 
 .PHONY: demo test lint venv toolchain firmware bench clean
 
@@ -12,16 +12,18 @@ APT_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-co
 
 venv: .venv/.installed
 
-# The firmware tests need avr-gcc and libsimavr. Install them where we can (root
-# with apt); otherwise stop and say what is missing rather than skip tests.
+# The firmware tests need avr-gcc and libsimavr, the browser test of `swarm view`
+# Debian's chromium and chromedriver. Install them where we can (root with apt);
+# otherwise stop and say what is missing rather than skip tests.
 toolchain:
-	@if command -v avr-gcc >/dev/null && pkg-config --exists simavr 2>/dev/null && [ -f /usr/include/simavr/sim_avr.h ]; then \
+	@if command -v avr-gcc >/dev/null && pkg-config --exists simavr 2>/dev/null && [ -f /usr/include/simavr/sim_avr.h ] \
+			&& [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then \
 		exit 0; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 		echo "installing $(APT_PKGS)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(APT_PKGS) >/dev/null; \
 	else \
-		echo "error: the firmware tests need: $(APT_PKGS)"; \
+		echo "error: the firmware and browser tests need: $(APT_PKGS)"; \
 		echo "       run: sudo apt-get install -y $(APT_PKGS)"; exit 1; \
 	fi
 

@@ -108,3 +108,7 @@ RESTART_STEADY_AFTER: Final = 10.0  # s wall, a process that lived this long res
 ROUTER_OUTAGE_WAIT: Final = 30.0  # s wall, how long the world holds the run for a lost router
 LOSS_CONFIRM: Final = 0.1  # s wall a vanished token waits to tell an agent's death from a router's
 REJOIN_WAIT: Final = 5.0  # s wall, after the router returns, for the agents it had to come back
+
+# --- Tools (swarm view) ------------------------------------------------------
+VIEW_STATS_PERIOD: Final = 2.0  # s wall, how often the live view asks every process for its counters
+VIEW_STATS_TIMEOUT: Final = 0.5  # s wall, how long it waits for their replies

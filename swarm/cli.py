@@ -1,24 +1,44 @@
-"""`swarm`: one command line for every process. Parse, build the config, call main."""
+"""`swarm`: one command line for every process. Parse, build the config, call main.
+
+Each subcommand names its handler (swarm/commands.py) with set_defaults, so
+main is a lookup, not a ladder.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
 import sys
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from agents.config import ConfigError, ZenohConfig
+from agents.config import ConfigError
+from swarm import commands as c
 
-DEMO_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper-1-one-target.toml"
+DESCRIPTION = """\
+Cooperative multi-robot target tracking with PSO: every robot is its own agent
+process sharing gBest over Zenoh. Start with `swarm demo`, then `swarm run
+SCENARIO --out DIR`; watch with `swarm view`; deploy with `swarm up SITE`."""
+
+EPILOG = "Every subcommand has its own --help. Docs: README.md, docs/scenarios.md."
 
 
-def _zenoh_args(p: argparse.ArgumentParser, mode: str = "peer") -> None:
+def _version() -> str:
+    try:
+        return version("pso-swarm")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown"
+
+
+def _zenoh_args(p: argparse.ArgumentParser, mode: str = "peer", listen: bool = True) -> None:
     g = p.add_argument_group("zenoh")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
-    g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
-                   help="endpoint to listen on (repeatable)")
-    g.add_argument("--mode", choices=("peer", "client", "router"), default=mode)
+    if listen:
+        g.add_argument("--listen", dest="zlisten", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to listen on (repeatable)")
+    g.add_argument("--mode", choices=("peer", "client", "router"), default=mode,
+                   help=f"how this process joins the bus (default: {mode})")
     g.add_argument("--user", default="", help="usrpwd username (deploy/README.md: robotN, world, tracker, ...)")
     g.add_argument("--credentials", type=Path, metavar="FILE",
                    help="user:password lines; the password of --user is read from it")
@@ -27,97 +47,94 @@ def _zenoh_args(p: argparse.ArgumentParser, mode: str = "peer") -> None:
                    help="a zenoh config file (routers: auth, access control, TLS); flags override it")
 
 
-def _zenoh(a: argparse.Namespace) -> ZenohConfig:
-    password = ""
-    if a.user:
-        from swarm.secure import password_for
-
-        if a.credentials is None:
-            raise ConfigError("--user needs --credentials FILE")
-        password = password_for(a.credentials, a.user)
-    return ZenohConfig(mode=a.mode, connect=tuple(a.connect), listen=tuple(a.listen), user=a.user,
-                       password=password, root_ca=a.tls_ca, config_file=a.config)
-
-
 def _clock_args(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--lockstep", dest="clock", action="store_const", const="lockstep")
-    g.add_argument("--realtime", dest="clock", action="store_const", const="realtime")
+    g.add_argument("--lockstep", dest="clock", action="store_const", const="lockstep",
+                   help="the world waits for every agent's command before each step (reproducible; default)")
+    g.add_argument("--realtime", dest="clock", action="store_const", const="realtime",
+                   help="the world steps on wall-clock ticks whatever the agents do, as real robots would")
 
 
-def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm", description=__doc__)
-    p.add_argument("-v", "--verbose", action="store_true")
-    sub = p.add_subparsers(dest="command", required=True)
+def _seed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, help="random seed for every draw (default: the scenario's seed)")
 
-    r = sub.add_parser("run", help="run a scenario: router, world and one agent process per robot")
-    r.add_argument("scenario", type=Path)
-    r.add_argument("--out", type=Path, required=True)
-    r.add_argument("--seed", type=int)
+
+def _sets(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"override a {what} key, value in TOML (e.g. controller.w=0.7); repeatable")
+
+
+def _run_parsers(sub: argparse._SubParsersAction) -> None:
+    r = sub.add_parser("run", help="run a scenario: router, world and one agent process per robot",
+                       description="Run a scenario on loopback and write summary.json and the pictures.")
+    r.add_argument("scenario", type=Path, help="scenario TOML (scenarios/*.toml; keys in docs/scenarios.md)")
+    r.add_argument("--out", type=Path, required=True, help="folder for summary.json, pictures and logs")
+    _seed(r)
     r.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
-    r.add_argument("--record", type=Path, metavar="FILE.mcap", help="record all bus traffic")
+    r.add_argument("--record", type=Path, metavar="FILE.mcap",
+                   help="record all bus traffic, with Foxglove scene and pose channels")
     r.add_argument("--per-process", type=int, default=1, metavar="N", help="agents hosted by one process")
     r.add_argument("--in-process", action="store_true", help="the fast mode: one process, in-memory bus")
+    _sets(r, "scenario")
     _clock_args(r)
+    r.set_defaults(func=c.run)
 
-    d = sub.add_parser("demo", help="the built-in one-target scenario with six robots")
-    d.add_argument("--out", type=Path, default=Path("demo-out"))
-    d.add_argument("--seed", type=int)
+    d = sub.add_parser("demo", help="the built-in one-target scenario with six robots",
+                       description="Run scenarios/paper-1-one-target.toml as `swarm run` would.")
+    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default: demo-out)")
+    _seed(d)
+    _sets(d, "scenario")
+    d.set_defaults(func=c.run, scenario=c.DEMO_SCENARIO, port=None, record=None, per_process=1,
+                   in_process=False, clock=None)
 
-    a = sub.add_parser("agent", help="one robot's agent")
+    ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
+    ex.add_argument("sweep", type=Path, metavar="SWEEP.toml", help="sweep TOML (experiments/*.toml)")
+    ex.add_argument("--out", type=Path, required=True, help="output folder; a re-run resumes it")
+    ex.add_argument("--jobs", type=int, help="trials at once (default: the machine's cores)")
+    ex.add_argument("--mode", choices=("zenoh", "in-process"), help="override the sweep's mode")
+    _sets(ex, "sweep")
+    ex.set_defaults(func=c.experiment)
+
+    cm = sub.add_parser("compare", help="paper vs improved controller on the five paper scenarios -> docs/results.md")
+    cm.add_argument("--seeds", type=int, default=20, help="seeds per scenario and controller (default: 20)")
+    cm.add_argument("--out", type=Path, default=Path("docs/results.md"), help="the Markdown report to write")
+    cm.add_argument("--workers", type=int, default=2, help="trials at once (default: 2)")
+    cm.set_defaults(func=c.compare)
+
+    sc = sub.add_parser("scenario", help="check a scenario file without running it")
+    sc.add_argument("action", choices=("check",), help="check: load and validate, print what it describes")
+    sc.add_argument("file", type=Path, help="scenario TOML")
+    _sets(sc, "scenario")
+    sc.set_defaults(func=c.scenario)
+
+
+def _process_parsers(sub: argparse._SubParsersAction) -> None:
+    a = sub.add_parser("agent", help="one robot's agent (or several, hosted)")
     ag = a.add_mutually_exclusive_group(required=True)
     ag.add_argument("--id", type=int, help="robot id")
     ag.add_argument("--ids", help="several robots in this process, e.g. 0-99 or 0-4,10")
-    a.add_argument("--scenario", type=Path, default=DEMO_SCENARIO,
+    a.add_argument("--scenario", type=Path, default=c.DEMO_SCENARIO,
                    help="scenario or site TOML giving arena, robot count and controller")
-    a.add_argument("--seed", type=int)
+    _seed(a)
     _zenoh_args(a)
+    a.set_defaults(func=c.agent)
 
     w = sub.add_parser("world", help="the simulated arena, camera and radios")
-    w.add_argument("scenario", type=Path)
-    w.add_argument("--out", type=Path)
-    w.add_argument("--seed", type=int)
+    w.add_argument("scenario", type=Path, help="scenario TOML")
+    w.add_argument("--out", type=Path, help="folder for summary.json and the pictures (default: none)")
+    _seed(w)
     w.add_argument("--wait-agents", type=int, help="agents alive before the first step (default: all)")
     w.add_argument("--checkpoint", type=Path, metavar="FILE", help="save the run here and resume from it on start")
     _clock_args(w)
     _zenoh_args(w)
+    w.set_defaults(func=c.world)
 
-    ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
-    ex.add_argument("sweep", type=Path, metavar="SWEEP.toml")
-    ex.add_argument("--out", type=Path, required=True)
-    ex.add_argument("--jobs", type=int, help="trials at once (default: the machine's cores)")
-    ex.add_argument("--mode", choices=("zenoh", "in-process"), help="override the sweep's mode")
-
-    rp = sub.add_parser("replay", help="publish a recording again on its keys")
-    rp.add_argument("recording", type=Path, metavar="FILE.mcap")
-    rp.add_argument("--speed", type=float, default=1.0, help="x real time; 0 = as fast as possible")
-    _zenoh_args(rp)
-
-    pl = sub.add_parser("plot", help="trajectories and snapshots from a recording")
-    pl.add_argument("recording", type=Path, metavar="FILE.mcap")
-    pl.add_argument("--out", type=Path, help="folder for the PNGs (default: beside the recording)")
-    pl.add_argument("--scenario", type=Path, help="scenario or site TOML giving the arena's size")
-
-    cm = sub.add_parser("compare", help="paper vs improved controller on the five paper scenarios -> docs/results.md")
-    cm.add_argument("--seeds", type=int, default=20)
-    cm.add_argument("--out", type=Path, default=Path("docs/results.md"))
-    cm.add_argument("--workers", type=int, default=2)
-
-    ro = sub.add_parser("router", help="a Zenoh router")
+    ro = sub.add_parser("router", help="a Zenoh router (forwards only)")
     _zenoh_args(ro, mode="router")
+    ro.set_defaults(func=c.router)
 
-    up = sub.add_parser("up", help="start and supervise a site: router, pose source, gateway, agents")
-    up.add_argument("site", type=Path, help="site TOML (deploy/site.toml)")
-    up.add_argument("--run-dir", type=Path, help="state, logs and configs (default: the site's run_dir)")
-    up.add_argument("--fresh", action="store_true",
-                    help="start a new run even if the run dir holds an unfinished one's checkpoint")
-    st = sub.add_parser("status", help="what is alive, each robot's pose age and link health")
-    st.add_argument("--run-dir", type=Path, default=Path("run"))
-    st.add_argument("--json", action="store_true")
-    dn = sub.add_parser("down", help="stop everything `swarm up` started")
-    dn.add_argument("--run-dir", type=Path, default=Path("run"))
-
-    t = sub.add_parser("tracker", help="the overhead camera: ArUco markers to robot poses on the frame key")
+    t = sub.add_parser("tracker", help="the overhead camera: ArUco markers to robot poses on the frame key",
+                       description="Track robots with an overhead camera, or calibrate the camera.")
     t.add_argument("action", nargs="?", choices=("track", "calibrate"), default="track",
                    help="track (default), or calibrate the camera from a ChArUco board")
     t.add_argument("--camera", required=True, metavar="SOURCE", help="device index, video file or stream URL")
@@ -134,11 +151,70 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--marker-size", type=float, default=2.2, help="calibrate: marker side, cm")
     t.add_argument("--board-dictionary", default="DICT_5X5_100", help="calibrate: the board's ArUco dictionary")
     _zenoh_args(t)
+    t.set_defaults(func=c.tracker)
 
     gw = sub.add_parser("gateway", help="the radio gateway: command and sensor keys <-> XBee frames on a serial port")
     gw.add_argument("--port", required=True, help="pyserial port or URL: /dev/ttyUSB0, a pty, loop://")
     gw.add_argument("--robots", type=Path, required=True, help="robots TOML: robot id -> XBee address, radio mode")
     _zenoh_args(gw)
+    gw.set_defaults(func=c.gateway)
+
+    up = sub.add_parser("up", help="start and supervise a site: router, pose source, gateway, agents")
+    up.add_argument("site", type=Path, help="site TOML (deploy/site.toml)")
+    up.add_argument("--run-dir", type=Path, help="state, logs and configs (default: the site's run_dir)")
+    up.add_argument("--fresh", action="store_true",
+                    help="start a new run even if the run dir holds an unfinished one's checkpoint")
+    up.set_defaults(func=c.up)
+    st = sub.add_parser("status", help="what is alive, each robot's pose age and link health")
+    st.add_argument("--run-dir", type=Path, default=Path("run"), help="the run folder of `swarm up` (default: run)")
+    st.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    st.set_defaults(func=c.status)
+    dn = sub.add_parser("down", help="stop everything `swarm up` started")
+    dn.add_argument("--run-dir", type=Path, default=Path("run"), help="the run folder of `swarm up` (default: run)")
+    dn.set_defaults(func=c.down)
+
+
+def _tool_parsers(sub: argparse._SubParsersAction) -> None:
+    v = sub.add_parser("view", help="a live view of the swarm in the browser (read-only on the bus)",
+                       description="Join the bus read-only and serve a page drawing the swarm live.")
+    v.add_argument("--listen", dest="serve", default="127.0.0.1:8080", metavar="HOST:PORT",
+                   help="where the web page is served (default: 127.0.0.1:8080)")
+    v.add_argument("--scenario", type=Path,
+                   help="scenario TOML for what is not on the wire: obstacles, home region, arena size")
+    v.add_argument("--rate", type=float, default=20.0, help="page updates per second (default: 20)")
+    _zenoh_args(v, mode="client", listen=False)
+    v.set_defaults(func=c.view)
+
+    rp = sub.add_parser("replay", help="publish a recording again on its keys, paced by simulated time")
+    rp.add_argument("recording", type=Path, metavar="FILE.mcap", help="a `swarm run --record` file")
+    rp.add_argument("--speed", type=float, default=1.0, help="x simulated time; 0 = as fast as possible")
+    _zenoh_args(rp)
+    rp.set_defaults(func=c.replay)
+
+    pl = sub.add_parser("plot", help="trajectories and snapshots from a recording")
+    pl.add_argument("recording", type=Path, metavar="FILE.mcap", help="a `swarm run --record` file")
+    pl.add_argument("--out", type=Path, help="folder for the PNGs (default: <recording>-plot beside it)")
+    pl.add_argument("--scenario", type=Path, help="scenario or site TOML for the arena (default: the recording's)")
+    pl.set_defaults(func=c.plot)
+
+    for name, what in (("echo", "print each decoded message on a key"), ("hz", "message rates on a key")):
+        e = sub.add_parser(name, help=what, description=f"{what.capitalize()}, like `ros2 topic {name}`.")
+        e.add_argument("key", help="key expression, e.g. swarm/frame, swarm/cmd/3, swarm/**")
+        e.add_argument("--count", type=int, default=0, help="stop after this many messages (default: never)")
+        if name == "hz":
+            e.add_argument("--window", type=float, default=1.0, help="seconds per printed rate (default: 1)")
+        _zenoh_args(e, mode="client", listen=False)
+        e.set_defaults(func=c.echo if name == "echo" else c.hz)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm", description=DESCRIPTION, epilog=EPILOG)
+    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _run_parsers(sub)
+    _tool_parsers(sub)
+    _process_parsers(sub)
     return p
 
 
@@ -148,102 +224,10 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
     try:
-        return dispatch(a)
+        return int(a.func(a))
     except ConfigError as exc:
         print(f"swarm {a.command}: {exc}", file=sys.stderr)
         return 2
-
-
-def dispatch(a: argparse.Namespace) -> int:
-    if a.command in ("run", "demo"):
-        from swarm import run
-
-        scenario = a.scenario if a.command == "run" else DEMO_SCENARIO
-        return run.main(run.RunConfig(scenario, a.out, a.seed, getattr(a, "clock", None),
-                                      getattr(a, "port", None), getattr(a, "record", None),
-                                      getattr(a, "per_process", 1), getattr(a, "in_process", False)))
-    if a.command == "compare":
-        from swarm import compare
-
-        return compare.main(compare.CompareConfig(a.seeds, a.out, a.out.parent / "img", a.workers))
-    if a.command == "agent":
-        from agents import node
-        from agents.config import load_agent_config
-
-        if a.ids is not None:
-            from agents import host
-
-            try:
-                ids = host.parse_ids(a.ids)
-            except ValueError as exc:
-                raise ConfigError(f"--ids: {exc}") from None
-            return host.main([load_agent_config(a.scenario, i, _zenoh(a), a.seed) for i in ids])
-        return node.main(load_agent_config(a.scenario, a.id, _zenoh(a), a.seed))
-    if a.command == "world":
-        from world import node as world_node
-        from world.scenario import load_scenario
-
-        sc = load_scenario(a.scenario, a.seed, a.clock)
-        return world_node.main(world_node.WorldConfig(sc, _zenoh(a), a.out, a.wait_agents,
-                                                      checkpoint=a.checkpoint))
-    if a.command == "experiment":
-        from swarm import experiment
-
-        return experiment.main(experiment.load_sweep(a.sweep, a.mode), a.out, a.jobs)
-    if a.command == "replay":
-        from agents.bus import Stop, session_for
-        from swarm import recording
-
-        with session_for(_zenoh(a)) as s:
-            sent = recording.replay(s, a.recording, a.speed, Stop().install())
-        print(f"replayed {sent} messages from {a.recording}")
-        return 0
-    if a.command == "plot":
-        from agents.config import arena_limits, read_toml
-        from swarm import recording
-
-        lim = arena_limits(read_toml(a.scenario)) if a.scenario else None
-        try:
-            made = recording.plot(a.recording, a.out or a.recording.parent,
-                                  lim.width if lim else None, lim.height if lim else None)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-        print("wrote " + ", ".join(map(str, made)))
-        return 0
-    if a.command == "router":
-        from swarm import router
-
-        if not a.listen and not a.config:
-            a.listen = ["tcp/127.0.0.1:7447"]
-        return router.main(_zenoh(a))
-    if a.command in ("up", "status", "down"):
-        from swarm import site, status, supervise
-
-        if a.command == "up":
-            return supervise.up(site.load_site(a.site, a.run_dir), a.fresh)
-        if a.command == "status":
-            return status.status(a.run_dir, a.json)
-        return supervise.down(a.run_dir)
-    if a.command == "tracker":
-        from tracker import calibrate
-        from tracker import node as tracker_node
-
-        if a.action == "calibrate":
-            if a.calibration is None:
-                raise ConfigError("calibrate needs --calibration FILE.toml to write")
-            board = calibrate.BoardSpec(calibrate.parse_squares(a.squares), a.square_size, a.marker_size,
-                                        a.board_dictionary)
-            return calibrate.main(calibrate.CalibrateConfig(a.camera, a.calibration, board))
-        if a.arena is None:
-            raise ConfigError("--arena FILE.toml is required")
-        return tracker_node.main(tracker_node.load_config(a.camera, a.arena, a.calibration, _zenoh(a), a.dump,
-                                                          a.preview, a.video_out, a.pace))
-    if a.command == "gateway":
-        from gateway import node as gateway_node
-        from gateway.config import load_gateway_config
-
-        return gateway_node.main(load_gateway_config(a.robots, a.port, _zenoh(a)))
-    raise AssertionError(a.command)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,193 @@
+"""One handler per subcommand of `swarm` (swarm/cli.py): build the config, call main.
+
+Handlers import their process's modules lazily: `swarm status` must not pay
+for OpenCV or matplotlib.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from agents.config import ConfigError, ZenohConfig
+
+DEMO_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper-1-one-target.toml"
+
+
+def zenoh_of(a: argparse.Namespace) -> ZenohConfig:
+    password = ""
+    if a.user:
+        from swarm.secure import password_for
+
+        if a.credentials is None:
+            raise ConfigError("--user needs --credentials FILE")
+        password = password_for(a.credentials, a.user)
+    return ZenohConfig(mode=a.mode, connect=tuple(a.connect), listen=tuple(getattr(a, "zlisten", ())),
+                       user=a.user, password=password, root_ca=a.tls_ca, config_file=a.config)
+
+
+def run(a: argparse.Namespace) -> int:
+    from swarm import run as run_mod
+    from swarm.overrides import materialise
+
+    scenario = materialise(a.scenario, a.sets, a.out / "scenario.toml")
+    return run_mod.main(run_mod.RunConfig(scenario, a.out, a.seed, a.clock, a.port, a.record, a.per_process,
+                                          a.in_process))
+
+
+def experiment(a: argparse.Namespace) -> int:
+    from swarm import experiment as ex
+    from swarm.overrides import apply
+    from swarm.sweep import dump_toml
+
+    path = a.sweep
+    if a.sets:
+        from agents.config import read_toml
+
+        data = apply(read_toml(path).data, a.sets)
+        # The copy lives in --out: its scenario names must still find the files beside the original.
+        if isinstance(data.get("scenarios"), list):
+            data["scenarios"] = [str((path.parent / n).resolve()) if isinstance(n, str) else n
+                                 for n in data["scenarios"]]
+        a.out.mkdir(parents=True, exist_ok=True)
+        path = a.out / "sweep.toml"
+        path.write_text(f"# {a.sweep} with --set {' --set '.join(a.sets)}\n" + dump_toml(data))
+    return ex.main(ex.load_sweep(path, a.mode), a.out, a.jobs)
+
+
+def compare(a: argparse.Namespace) -> int:
+    from swarm import compare as cm
+
+    return cm.main(cm.CompareConfig(a.seeds, a.out, a.out.parent / "img", a.workers))
+
+
+def scenario(a: argparse.Namespace) -> int:
+    from swarm.overrides import materialise
+    from world.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = materialise(a.file, a.sets, Path(tmp) / a.file.name)
+        try:
+            sc = load_scenario(path)
+        except ConfigError as exc:  # name the user's file, not the temporary copy
+            raise ConfigError(str(exc).replace(str(path), f"{a.file} (with --set)")) from None
+    lim, ctl = sc.limits, sc.controller
+    moving = sum(bool(t.path) for t in sc.targets)
+    print(f"{a.file}: ok: {sc.name}, arena {lim.width:g} x {lim.height:g} cm, {sc.robots} robots, "
+          f"{len(sc.targets)} target(s) ({moving} moving), {len(sc.obstacles)} obstacle(s), "
+          f"{ctl.name} controller (w {ctl.w:g}, c1 {ctl.c1:g}, c2 {ctl.c2:g}), {sc.clock} clock, "
+          f"time limit {sc.time_limit:g} s, seed {sc.seed}")
+    return 0
+
+
+def agent(a: argparse.Namespace) -> int:
+    from agents import node
+    from agents.config import load_agent_config
+
+    if a.ids is not None:
+        from agents import host
+
+        try:
+            ids = host.parse_ids(a.ids)
+        except ValueError as exc:
+            raise ConfigError(f"--ids: {exc}") from None
+        return host.main([load_agent_config(a.scenario, i, zenoh_of(a), a.seed) for i in ids])
+    return node.main(load_agent_config(a.scenario, a.id, zenoh_of(a), a.seed))
+
+
+def world(a: argparse.Namespace) -> int:
+    from world import node as world_node
+    from world.scenario import load_scenario
+
+    sc = load_scenario(a.scenario, a.seed, a.clock)
+    return world_node.main(world_node.WorldConfig(sc, zenoh_of(a), a.out, a.wait_agents, checkpoint=a.checkpoint))
+
+
+def router(a: argparse.Namespace) -> int:
+    from swarm import router as router_mod
+
+    if not a.zlisten and not a.config:
+        a.zlisten = ["tcp/127.0.0.1:7447"]
+    return router_mod.main(zenoh_of(a))
+
+
+def up(a: argparse.Namespace) -> int:
+    from swarm import site, supervise
+
+    return supervise.up(site.load_site(a.site, a.run_dir), a.fresh)
+
+
+def status(a: argparse.Namespace) -> int:
+    from swarm import status as status_mod
+
+    return status_mod.status(a.run_dir, a.json)
+
+
+def down(a: argparse.Namespace) -> int:
+    from swarm import supervise
+
+    return supervise.down(a.run_dir)
+
+
+def tracker(a: argparse.Namespace) -> int:
+    from tracker import calibrate
+    from tracker import node as tracker_node
+
+    if a.action == "calibrate":
+        if a.calibration is None:
+            raise ConfigError("calibrate needs --calibration FILE.toml to write")
+        board = calibrate.BoardSpec(calibrate.parse_squares(a.squares), a.square_size, a.marker_size,
+                                    a.board_dictionary)
+        return calibrate.main(calibrate.CalibrateConfig(a.camera, a.calibration, board))
+    if a.arena is None:
+        raise ConfigError("--arena FILE.toml is required")
+    return tracker_node.main(tracker_node.load_config(a.camera, a.arena, a.calibration, zenoh_of(a), a.dump,
+                                                      a.preview, a.video_out, a.pace))
+
+
+def gateway(a: argparse.Namespace) -> int:
+    from gateway import node as gateway_node
+    from gateway.config import load_gateway_config
+
+    return gateway_node.main(load_gateway_config(a.robots, a.port, zenoh_of(a)))
+
+
+def view(a: argparse.Namespace) -> int:
+    from swarm import view as view_mod
+
+    return view_mod.main(view_mod.ViewConfig(zenoh_of(a), *view_mod.host_port(a.serve), a.scenario, a.rate))
+
+
+def replay(a: argparse.Namespace) -> int:
+    from agents.bus import Stop, session_for
+    from swarm import recording
+
+    with session_for(zenoh_of(a)) as s:
+        stop = Stop().install()
+        sent = recording.replay(s, a.recording, a.speed, stop)
+    print(f"replayed {sent} messages from {a.recording}" + (" (interrupted)" if stop else ""))
+    return 130 if stop else 0
+
+
+def plot(a: argparse.Namespace) -> int:
+    from swarm import recording
+
+    try:
+        made = recording.plot(a.recording, a.out or recording.plot_folder(a.recording), a.scenario)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    print("wrote " + ", ".join(map(str, made)))
+    return 0
+
+
+def echo(a: argparse.Namespace) -> int:
+    from swarm import inspect
+
+    return inspect.echo(zenoh_of(a), a.key, a.count)
+
+
+def hz(a: argparse.Namespace) -> int:
+    from swarm import inspect
+
+    return inspect.hz(zenoh_of(a), a.key, a.count, a.window)
