@@ -112,3 +112,4 @@ REJOIN_WAIT: Final = 5.0  # s wall, after the router returns, for the agents it 
 # --- Tools (swarm view) ------------------------------------------------------
 VIEW_STATS_PERIOD: Final = 2.0  # s wall, how often the live view asks every process for its counters
 VIEW_STATS_TIMEOUT: Final = 0.5  # s wall, how long it waits for their replies
+PROGRESS_LINE_PERIOD: Final = 5.0  # s wall, between plain progress lines when stderr is not a terminal

@@ -182,12 +182,12 @@ def plot(a: argparse.Namespace) -> int:
 
 
 def echo(a: argparse.Namespace) -> int:
-    from swarm import inspect
+    from swarm import topics
 
-    return inspect.echo(zenoh_of(a), a.key, a.count)
+    return topics.echo(zenoh_of(a), a.key, a.count)
 
 
 def hz(a: argparse.Namespace) -> int:
-    from swarm import inspect
+    from swarm import topics
 
-    return inspect.hz(zenoh_of(a), a.key, a.count, a.window)
+    return topics.hz(zenoh_of(a), a.key, a.count, a.window)

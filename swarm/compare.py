@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import statistics
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from swarm.progress import Progress
 from world.local import run_local
 from world.scenario import load_scenario
 
@@ -96,11 +96,12 @@ def run(cfg: CompareConfig) -> str:
             for seed in range(1, cfg.seeds + 1):
                 jobs.append((name, ctrl, seed, cfg.pictures if seed == 1 else None))
     results: dict[tuple[str, str], list[dict[str, Any]]] = {(n, c): [] for n, _ in SCENARIOS for c in CONTROLLERS}
+    bar = Progress(len(jobs), "trials", "compare")
     with ProcessPoolExecutor(cfg.workers) as pool:
         for i, ((name, ctrl, _, _), summary) in enumerate(zip(jobs, pool.map(trial, jobs), strict=True)):
             results[(name, ctrl)].append(summary)
-            print(f"\r{i + 1}/{len(jobs)} trials", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+            bar.update(i + 1)
+    bar.close()
     failed = {k: [s["seed"] for s in v if not s["all_reached"]] for k, v in results.items()}
     body = RESULTS.format(
         seeds=cfg.seeds, table=table(results, cfg.seeds), tracking=tracking(results),

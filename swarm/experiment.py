@@ -21,12 +21,12 @@ import multiprocessing as mp
 import os
 import signal
 import sys
-import time
 from collections import defaultdict
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from swarm.progress import Progress
 from swarm.sweep import CellStats, Sweep, Trial, cell_stats, dump_toml, expand, load_sweep, row, scenario_data
 
 __all__ = ["load_sweep", "main", "run_sweep"]
@@ -84,21 +84,6 @@ def finished(out: Path) -> dict[str, dict[str, Any]]:
     return got
 
 
-def _clock(s: float) -> str:
-    s = max(0, round(s))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
-
-
-def progress(done: int, total: int, failed: int, started: float, ran: int) -> str:
-    width = 30
-    fill = round(width * done / total) if total else width
-    elapsed = time.monotonic() - started
-    eta = elapsed / ran * (total - done) if ran else math.nan
-    tail = f"ETA {_clock(eta)}" if ran else "ETA --:--"
-    bad = f", {failed} failed" if failed else ""
-    return f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} trials{bad}  elapsed {_clock(elapsed)}  {tail}"
-
-
 def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False) -> dict[str, dict[str, Any]]:
     """Run every unfinished trial; returns every finished row by trial id."""
     out.mkdir(parents=True, exist_ok=True)
@@ -106,31 +91,30 @@ def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False
     rows = finished(out)
     todo = [t for t in trials if t.ident not in rows]
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
-    started, failed, ran = time.monotonic(), 0, 0
+    failed, ran = 0, 0
     if not quiet:
         print(f"{sw.name}: {len(trials)} trials, {len(trials) - len(todo)} already done, {sw.mode} mode, "
               f"{jobs} at once", file=sys.stderr)
+    bar = None if quiet else Progress(len(trials), "trials", sw.name)
     pool = mp.get_context("spawn").Pool(jobs, initializer=_worker_init)
     try:
         for trial, r, err in pool.imap_unordered(run_trial, [(sw, t, out) for t in todo]):
             ran += 1
             if r is None:
                 failed += 1
-                print(f"\ntrial {trial.ident} failed: {err}", file=sys.stderr)
+                print(f"trial {trial.ident} failed: {err}", file=sys.stderr)
             else:
                 rows[trial.ident] = r
-            if not quiet:
-                done = len(trials) - len(todo) + ran
-                sys.stderr.write("\r" + progress(done, len(trials), failed, started, ran))
-                sys.stderr.flush()
+            if bar is not None:
+                bar.update(len(trials) - len(todo) + ran, f"{failed} failed" if failed else "")
         pool.close()
     except BaseException:
         pool.terminate()
         raise
     finally:
         pool.join()
-        if not quiet:
-            sys.stderr.write("\n")
+        if bar is not None:
+            bar.close(f"{failed} failed" if failed else "")
         report(sw, out, rows)
     return rows
 

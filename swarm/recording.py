@@ -4,41 +4,81 @@ One MCAP channel per key, payloads as they were on the wire (msgpack, the
 wire types of agents.messages), log time in ns: the receive time on the
 wall clock over Zenoh, simulated time in the in-process mode. Liveliness and
 queries are not pub/sub traffic and are not recorded.
+
+Beside them, channels in Foxglove's well-known protobuf schemas
+(swarm/foxglove.py: /scene, a SceneUpdate per frame; /robots, PosesInFrame),
+so Foxglove and Lichtblick draw a recording without a plug-in, and a
+"pso-swarm.arena" metadata record (arena size, home, obstacles, target
+paths) so `swarm plot` draws the arena it ran in. Readers of older files,
+which have only the msgpack channels, are unaffected.
 """
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
 import zenoh
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from mcap_protobuf.schema import register_schema
 
 from agents import keys
 from agents.bus import Stop
-from agents.messages import BadMessage, Frame
+from agents.messages import BadMessage, Frame, GBest
+from swarm import foxglove
+from swarm.viewstate import Static
+
+if TYPE_CHECKING:
+    from world.plot import Picture
 
 ENCODING = "msgpack"
 EVERYTHING = f"{keys.ROOT}/**"
+ARENA_METADATA = "pso-swarm.arena"
+
+
+def _is(pattern: str, key: str) -> bool:
+    return bool(zenoh.KeyExpr(pattern).intersects(zenoh.KeyExpr(key)))
 
 
 class McapLog:
     """An MCAP file open for writing; safe to feed from zenoh's threads."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, static: Static | None = None) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._fh: IO[bytes] = path.open("wb")
         self._w = Writer(self._fh)
         self._w.start(profile="", library="pso-swarm")
+        self._static = static
+        if static is not None:
+            self._w.add_metadata(ARENA_METADATA, {"arena": json.dumps(static.__dict__)})
         self._channels: dict[str, int] = {}
+        self._kinds: dict[str, str] = {}
+        self._fg: dict[str, int] = {}
+        self._gbest: dict[int, GBest] = {}
+        self._frames = 0
         self._lock = threading.Lock()
         self.count = 0
+
+    def _kind(self, key: str) -> str:
+        kind = self._kinds.get(key)
+        if kind is None:
+            kind = self._kinds[key] = ("frame" if key == keys.FRAME else
+                                       "gbest" if _is(keys.GBEST_ALL, key) else "")
+        return kind
+
+    def _foxglove(self, topic: str, msg: object, t_ns: int) -> None:
+        ch = self._fg.get(topic)
+        if ch is None:
+            ch = self._fg[topic] = self._w.register_channel(topic, "protobuf", register_schema(self._w, type(msg)))
+        self._w.add_message(ch, log_time=t_ns, data=msg.SerializeToString(),  # type: ignore[attr-defined]
+                            publish_time=t_ns, sequence=self.count)
 
     def write(self, key: str, payload: bytes, t_ns: int) -> None:
         with self._lock:
@@ -47,6 +87,21 @@ class McapLog:
                 ch = self._channels[key] = self._w.register_channel(key, ENCODING, schema_id=0)
             self._w.add_message(ch, log_time=t_ns, data=payload, publish_time=t_ns, sequence=self.count)
             self.count += 1
+            kind = self._kind(key)
+            try:
+                if kind == "gbest":
+                    g = GBest.decode(payload)
+                    if g.beats(self._gbest.get(g.target)):
+                        self._gbest[g.target] = g
+                elif kind == "frame":
+                    f = Frame.decode(payload)
+                    first = self._frames == 0
+                    self._frames += 1
+                    self._foxglove(foxglove.SCENE_TOPIC, foxglove.scene(f, self._gbest, self._static if first
+                                                                        else None), t_ns)
+                    self._foxglove(foxglove.POSES_TOPIC, foxglove.poses(f), t_ns)
+            except BadMessage:
+                pass  # kept as it came on its own channel; nothing to draw
 
     def close(self) -> None:
         with self._lock:
@@ -55,9 +110,9 @@ class McapLog:
 
 
 @contextmanager
-def recording(session: zenoh.Session, path: Path) -> Iterator[McapLog]:
+def recording(session: zenoh.Session, path: Path, static: Static | None = None) -> Iterator[McapLog]:
     """Everything published under the swarm's root while the block runs."""
-    log = McapLog(path)
+    log = McapLog(path, static)
     def on_sample(s: zenoh.Sample) -> None:
         log.write(str(s.key_expr), s.payload.to_bytes(), time.time_ns())
 
@@ -70,10 +125,28 @@ def recording(session: zenoh.Session, path: Path) -> Iterator[McapLog]:
 
 
 def read(path: Path) -> Iterator[tuple[str, bytes, int]]:
-    """(key, payload, log time ns) in log-time order."""
+    """(key, payload, log time ns) of the bus traffic, in log-time order."""
     with path.open("rb") as fh:
         for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
-            yield channel.topic, message.data, message.log_time
+            if channel.message_encoding == ENCODING:
+                yield channel.topic, message.data, message.log_time
+
+
+def static_of(path: Path) -> Static | None:
+    """The arena a recording was made in, if it says (recordings before it did not)."""
+    with path.open("rb") as fh:
+        for m in make_reader(fh).iter_metadata():
+            if m.name == ARENA_METADATA:
+                d = json.loads(m.metadata["arena"])
+                return Static(d["width"], d["height"], tuple(d["home"]) if d["home"] else None,
+                              [tuple(o) for o in d["obstacles"]],
+                              {int(k): [tuple(p) for p in v] for k, v in d["paths"].items()})
+    return None
+
+
+def plot_folder(path: Path) -> Path:
+    """Where `swarm plot` writes by default: beside the recording, not over the run's own pictures."""
+    return path.parent / f"{path.stem}-plot"
 
 
 def frames(path: Path) -> list[Frame]:
@@ -99,18 +172,31 @@ def pose_track(fs: list[Frame]) -> tuple[list[int], np.ndarray]:
     return robots, out
 
 
+def sim_times(messages: Iterator[tuple[str, bytes, int]]) -> Iterator[tuple[str, bytes, float | None]]:
+    """(key, payload, simulated time s) where a message is a frame, else None: what replay paces by.
+
+    The log times are the recorder's wall clock over Zenoh (a lockstep run goes
+    faster than real time), so only the frames' own stamps say how fast the run went."""
+    for key, payload, _ in messages:
+        t = None
+        if key == keys.FRAME:
+            with suppress(BadMessage):
+                t = Frame.decode(payload).stamp
+        yield key, payload, t
+
+
 def replay(session: zenoh.Session, path: Path, speed: float, stop: Stop) -> int:
-    """Publish a recording again on its keys, paced by its log times (speed 0: flat out)."""
+    """Publish a recording again on its keys, paced by simulated time (speed 0: flat out)."""
     sent, t0, wall0 = 0, None, time.monotonic()
     pubs: dict[str, zenoh.Publisher] = {}
-    for key, payload, t_ns in read(path):
+    for key, payload, t in sim_times(read(path)):
         if stop:
             break
-        t0 = t_ns if t0 is None else t0
-        if speed > 0:
-            wait = (t_ns - t0) / 1e9 / speed - (time.monotonic() - wall0)
-            if wait > 0:
-                stop.event.wait(wait)
+        if t is not None and speed > 0:
+            t0 = t if t0 is None else t0
+            wait = (t - t0) / speed - (time.monotonic() - wall0)
+            if wait > 0 and stop.event.wait(wait):
+                break
         pub = pubs.get(key)
         if pub is None:
             pub = pubs[key] = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -121,65 +207,46 @@ def replay(session: zenoh.Session, path: Path, speed: float, stop: Stop) -> int:
     return sent
 
 
-def plot(path: Path, out: Path, width: float | None = None, height: float | None = None) -> list[Path]:
-    """trajectories.png and snapshots.png of a recording, from its frames alone.
+def picture(path: Path, scenario: Path | None = None) -> Picture:
+    """What `swarm plot` draws: the frames, in the arena a scenario file or the recording names.
 
-    The arena's size comes from the caller (a scenario or site file) or, for a
-    recording with no file beside it, from the extent of what was seen."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Rectangle
-
-    from agents.const import ROBOT_RADIUS
+    A recording from before the arena was written into it, with no file given,
+    is drawn in the extent of what was seen."""
+    from world.plot import Picture
 
     fs = frames(path)
     if not fs:
         raise ValueError(f"{path}: no frames recorded")
+    if scenario is not None:
+        from world.scenario import load_scenario
+
+        st: Static | None = Static.of(load_scenario(scenario))
+    else:
+        st = static_of(path)
     robots, track = pose_track(fs)
-    xy = track[..., :2]
-    targets = [(f.stamp, t) for f in fs for t in f.targets]
-    if width is None or height is None:
-        pts = np.concatenate([xy.reshape(-1, 2), np.array([[t.x, t.y] for _, t in targets] or [[0.0, 0.0]])])
+    n_targets = max(len(f.targets) for f in fs)
+    tg = np.full((len(fs), n_targets, 3), np.nan)
+    for k, f in enumerate(fs):
+        for j, t in enumerate(f.targets):
+            tg[k, j] = (t.x, t.y, t.radius)
+    if st is None or st.width is None or st.height is None:
+        pts = np.concatenate([track[..., :2].reshape(-1, 2), tg[..., :2].reshape(-1, 2)])
         width, height = float(np.nanmax(pts[:, 0])) + 10, float(np.nanmax(pts[:, 1])) + 10
-    colours = plt.get_cmap("tab10")
+        st = Static(width, height) if st is None else Static(width, height, st.home, st.obstacles, st.paths)
+    assert st.width is not None and st.height is not None
+    times = np.array([f.stamp - fs[0].stamp for f in fs])
+    return Picture(f"{path.name}: {len(robots)} robots, {len(fs)} frames, t = {times[-1]:.1f} s",
+                   st.width, st.height, robots, track[..., :2], times, tg, st.home, list(st.obstacles),
+                   list(st.paths.values()))
+
+
+def plot(path: Path, out: Path, scenario: Path | None = None) -> list[Path]:
+    """trajectories.png and snapshots.png of a recording, in `out`."""
+    from world.plot import snapshots, trajectories
+
+    pic = picture(path, scenario)
     out.mkdir(parents=True, exist_ok=True)
-
-    def arena(ax: plt.Axes, upto: int) -> None:
-        assert width is not None and height is not None
-        ax.add_patch(Rectangle((0, 0), width, height, fill=False, lw=2, color="black"))
-        for t in fs[upto].targets:
-            ax.add_patch(Circle((t.x, t.y), t.radius, color="tab:red", alpha=0.25))
-        ax.set_xlim(-5, width + 5)
-        ax.set_ylim(-5, height + 5)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [cm]")
-        ax.set_ylabel("y [cm]")
-
-    def robots_upto(ax: plt.Axes, k: int, lw: float) -> None:
-        for j in range(len(robots)):
-            c = colours(j % 10)
-            ax.plot(xy[: k + 1, j, 0], xy[: k + 1, j, 1], color=c, lw=lw)
-            last = xy[: k + 1, j][~np.isnan(xy[: k + 1, j, 0])]
-            if len(last):
-                ax.add_patch(Circle(tuple(last[-1]), ROBOT_RADIUS, color=c, alpha=0.8))
-
-    fig, ax = plt.subplots(figsize=(8, 6.2))
-    arena(ax, len(fs) - 1)
-    robots_upto(ax, len(fs) - 1, 1.2)
-    ax.set_title(f"{path.name}: {len(robots)} robots, {len(fs)} frames, t = {fs[-1].stamp - fs[0].stamp:.1f} s")
-    fig.tight_layout()
     paths = [out / "trajectories.png", out / "snapshots.png"]
-    fig.savefig(paths[0], dpi=110)
-    plt.close(fig)
-    steps = np.linspace(0, len(fs) - 1, 4).astype(int)
-    fig, axes = plt.subplots(1, 4, figsize=(16.8, 3.6))
-    for ax, k in zip(axes, steps, strict=True):
-        arena(ax, int(k))
-        robots_upto(ax, int(k), 1.0)
-        ax.set_title(f"t = {fs[k].stamp - fs[0].stamp:.1f} s")
-    fig.tight_layout()
-    fig.savefig(paths[1], dpi=90)
-    plt.close(fig)
+    trajectories(pic, paths[0])
+    snapshots(pic, paths[1])
     return paths

@@ -21,6 +21,7 @@ from agents.bus import session_for
 from agents.config import ZenohConfig
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 from swarm.recording import McapLog, recording
+from swarm.viewstate import Static
 from world.scenario import Scenario, load_scenario
 
 
@@ -60,7 +61,7 @@ def run(cfg: RunConfig) -> dict[str, Any]:
         if cfg.record is not None:
             # Subscribed before the world starts, so the first frame is in the file.
             session = stack.enter_context(session_for(ZenohConfig(mode="client", connect=(endpoint,))))
-            stack.enter_context(recording(session, cfg.record))
+            stack.enter_context(recording(session, cfg.record, Static.of(sc)))
         fleet.start("world", swarm_cmd("world", str(cfg.scenario), "--out", str(cfg.out), *common, *seed,
                                        *clock), show_stderr=True)
         for i in range(0, sc.robots, cfg.per_process):
@@ -96,7 +97,7 @@ def _run_in_process(cfg: RunConfig, sc: Scenario) -> dict[str, Any]:
 
     if cfg.record is None:
         return run_local(sc, cfg.out)[0]
-    log = McapLog(cfg.record)
+    log = McapLog(cfg.record, Static.of(sc))
     try:
         return run_local(sc, cfg.out, log.write)[0]
     finally:

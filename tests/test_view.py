@@ -10,13 +10,13 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from swarmkit import SCENARIOS, dump_logs, wait_for
 
 from agents import keys
 from agents.messages import Frame, GBest, Pose, Stats, Target
 from swarm import recording
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 from swarm.viewstate import TRAIL_POINTS, Static, ViewState
-from swarmkit import SCENARIOS, dump_logs, wait_for
 from world.scenario import load_scenario
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"

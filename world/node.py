@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 import os
 import pickle
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
 from agents.const import LOSS_CONFIRM, READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
+from swarm.progress import Progress
 from world.plot import write_run
 from world.scenario import Scenario
 from world.sim import make_arena
@@ -63,6 +63,7 @@ class WorldNode:
         self.lost: list[int] = []
         self.sent_at: dict[int, float] = {}  # real time: frame seq -> wall time it was published
         self.latency: list[float] = []  # s, frame published -> that robot's command received
+        self.bar: Progress | None = None
         self.missed_ticks = 0  # real time: (tick, robot) pairs whose command came too late
         # Agents whose tokens vanished while we had no router: an outage, not deaths
         # (every token looks deleted when the router dies, PLATFORM.md).
@@ -276,10 +277,14 @@ class WorldNode:
 
     def _progress(self, final: bool = False) -> None:
         a = self.arena
+        if self.bar is None:  # a bar on a terminal, whole lines in a log file
+            self.bar = Progress(a.sc.time_limit, "s simulated")
         reached = sum(t is not None for t in a.reach_time)
-        end = "\n" if final else "\r"
-        sys.stderr.write(f"t={a.t:7.2f} s  reached {reached}/{a.n}  alive {len(self.alive)}{end}")
-        sys.stderr.flush()
+        note = f"reached {reached}/{a.n}  alive {len(self.alive)}"
+        if final:
+            self.bar.close(note)
+        else:
+            self.bar.update(round(a.t, 2), note)
 
     def _stats(self) -> Stats:
         return Stats(f"{keys.ROLE_WORLD}/0", dict(self.drops.counts),
