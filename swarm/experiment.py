@@ -115,6 +115,8 @@ def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False
         pool.join()
         if bar is not None:
             bar.close(f"{failed} failed" if failed else "")
+        # A trial that wrote its result.json while we were interrupted is finished too.
+        rows = finished(out) | rows
         report(sw, out, rows)
     return rows
 
