@@ -43,8 +43,10 @@ class Progress:
             self.stream.write(f"{head}{done:.4g}/{self.total:.4g} {self.unit}" + (f"  {note}" if note else "") + "\n")
             self.stream.flush()
 
-    def close(self, note: str = "") -> None:
+    def close(self, note: str = "", done: float | None = None) -> None:
+        self._done = self._done if done is None else done
         if self._bar is not None:
+            self._bar.n = self._done
             self._bar.set_postfix_str(note, refresh=True)
             self._bar.close()
         else:

@@ -282,7 +282,7 @@ class WorldNode:
         reached = sum(t is not None for t in a.reach_time)
         note = f"reached {reached}/{a.n}  alive {len(self.alive)}"
         if final:
-            self.bar.close(note)
+            self.bar.close(note, round(a.t, 2))
         else:
             self.bar.update(round(a.t, 2), note)
 
