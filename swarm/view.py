@@ -9,8 +9,8 @@ drawing (swarm/static/view.html, no CDN, works offline), because the arena is
 
 The process only subscribes and queries (stats); it never puts. Zenoh's
 threads fold messages into a ViewState; a timer takes a snapshot at the
-page's rate and every client is sent the latest one when it is ready for it,
-so a slow browser skips snapshots instead of building up lag.
+page's rate and every client is sent the latest one when it has acknowledged the one
+before, so a slow browser skips snapshots instead of building up lag.
 """
 
 from __future__ import annotations
@@ -99,13 +99,18 @@ def app_for(state: ViewState, hub: Hub) -> web.Application:
         return web.Response(text=hub.text, content_type="application/json")
 
     async def ws(request: web.Request) -> web.WebSocketResponse:
+        # One snapshot in flight per browser: the page acknowledges each one once drawn, and
+        # only then gets the latest. Socket buffers (MBs on loopback) never fill with old ones.
         sock = web.WebSocketResponse(heartbeat=10.0)
         await sock.prepare(request)
         version = 0
+        acks: asyncio.Queue[None] = asyncio.Queue()
 
-        async def reader() -> None:  # notices the browser closing
+        async def reader() -> None:  # acknowledgements, and the browser closing
             async for msg in sock:
-                if msg.type == WSMsgType.ERROR:
+                if msg.type == WSMsgType.TEXT:
+                    acks.put_nowait(None)
+                elif msg.type == WSMsgType.ERROR:
                     break
 
         closed = asyncio.ensure_future(reader())
@@ -117,7 +122,12 @@ def app_for(state: ViewState, hub: Hub) -> web.Application:
                     nxt.cancel()
                     break
                 version, text = nxt.result()
-                await sock.send_str(text)  # awaits the socket: a slow client skips versions
+                await sock.send_str(text)
+                ack = asyncio.ensure_future(acks.get())
+                done, _ = await asyncio.wait({ack, closed}, return_when=asyncio.FIRST_COMPLETED)
+                if ack not in done:
+                    ack.cancel()
+                    break
         finally:
             closed.cancel()
         return sock

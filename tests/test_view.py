@@ -21,7 +21,7 @@ from world.scenario import load_scenario
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 BROWSER_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1240,720")
+                 "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1280,800")
 
 
 def frame(seq: int, n: int, t: float = 0.0) -> bytes:
