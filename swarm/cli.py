@@ -133,25 +133,37 @@ def _process_parsers(sub: argparse._SubParsersAction) -> None:
     _zenoh_args(ro, mode="router")
     ro.set_defaults(func=c.router)
 
+
+
+def _hardware_parsers(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("tracker", help="the overhead camera: ArUco markers to robot poses on the frame key",
-                       description="Track robots with an overhead camera, or calibrate the camera.")
-    t.add_argument("action", nargs="?", choices=("track", "calibrate"), default="track",
-                   help="track (default), or calibrate the camera from a ChArUco board")
-    t.add_argument("--camera", required=True, metavar="SOURCE", help="device index, video file or stream URL")
-    t.add_argument("--arena", type=Path, help="arena TOML: size, fixed and robot markers, targets (track)")
-    t.add_argument("--calibration", type=Path, metavar="FILE.toml",
-                   help="camera intrinsics: read when tracking, written by calibrate")
-    t.add_argument("--dump", type=Path, metavar="FILE.jsonl", help="also write every published pose here")
-    t.add_argument("--preview", type=Path, metavar="FILE.png", help="annotated latest frame, rewritten each second")
-    t.add_argument("--video-out", type=Path, metavar="FILE.avi", help="annotated video (MJPG)")
-    t.add_argument("--no-pace", dest="pace", action="store_false",
-                   help="read a video file as fast as possible, not at its frame rate")
-    t.add_argument("--squares", default="7x5", help="calibrate: board squares, COLUMNSxROWS")
-    t.add_argument("--square-size", type=float, default=3.0, help="calibrate: square side, cm")
-    t.add_argument("--marker-size", type=float, default=2.2, help="calibrate: marker side, cm")
-    t.add_argument("--board-dictionary", default="DICT_5X5_100", help="calibrate: the board's ArUco dictionary")
-    _zenoh_args(t)
-    t.set_defaults(func=c.tracker)
+                       description="Track robots with an overhead camera (`track`, the default), or calibrate "
+                                   "the camera (`calibrate`). Each has its own --help.")
+    ts = t.add_subparsers(dest="action", required=True, metavar="ACTION", help="track (default) or calibrate")
+    tr = ts.add_parser("track", help="publish robot poses from the camera (the default action)",
+                       description="Publish every robot's pose on the frame key from an overhead camera.")
+    tr.add_argument("--camera", required=True, metavar="SOURCE", help="device index, video file or stream URL")
+    tr.add_argument("--arena", type=Path, required=True,
+                    help="arena TOML: size, fixed and robot markers, targets")
+    tr.add_argument("--calibration", type=Path, metavar="FILE.toml", help="camera intrinsics (from calibrate)")
+    tr.add_argument("--dump", type=Path, metavar="FILE.jsonl", help="also write every published pose here")
+    tr.add_argument("--preview", type=Path, metavar="FILE.png", help="annotated latest frame, rewritten each second")
+    tr.add_argument("--video-out", type=Path, metavar="FILE.avi", help="annotated video (MJPG)")
+    tr.add_argument("--no-pace", dest="pace", action="store_false",
+                    help="read a video file as fast as possible, not at its frame rate")
+    _zenoh_args(tr)
+    tr.set_defaults(func=c.tracker)
+    ca = ts.add_parser("calibrate", help="camera intrinsics from views of a ChArUco board",
+                       description="Calibrate the camera from a ChArUco board held in front of it; writes "
+                                   "the intrinsics that `swarm tracker track --calibration` reads.")
+    ca.add_argument("--camera", required=True, metavar="SOURCE", help="device index, video file or stream URL")
+    ca.add_argument("--calibration", type=Path, required=True, metavar="FILE.toml", help="the intrinsics to write")
+    ca.add_argument("--squares", default="7x5", help="board squares, COLUMNSxROWS (default: 7x5)")
+    ca.add_argument("--square-size", type=float, default=3.0, help="square side, cm (default: 3)")
+    ca.add_argument("--marker-size", type=float, default=2.2, help="marker side, cm (default: 2.2)")
+    ca.add_argument("--board-dictionary", default="DICT_5X5_100",
+                    help="the board's ArUco dictionary (default: DICT_5X5_100)")
+    ca.set_defaults(func=c.tracker)
 
     gw = sub.add_parser("gateway", help="the radio gateway: command and sensor keys <-> XBee frames on a serial port")
     gw.add_argument("--port", required=True, help="pyserial port or URL: /dev/ttyUSB0, a pty, loop://")
@@ -159,6 +171,8 @@ def _process_parsers(sub: argparse._SubParsersAction) -> None:
     _zenoh_args(gw)
     gw.set_defaults(func=c.gateway)
 
+
+def _site_parsers(sub: argparse._SubParsersAction) -> None:
     up = sub.add_parser("up", help="start and supervise a site: router, pose source, gateway, agents")
     up.add_argument("site", type=Path, help="site TOML (deploy/site.toml)")
     up.add_argument("--run-dir", type=Path, help="state, logs and configs (default: the site's run_dir)")
@@ -215,11 +229,20 @@ def parser() -> argparse.ArgumentParser:
     _run_parsers(sub)
     _tool_parsers(sub)
     _process_parsers(sub)
+    _hardware_parsers(sub)
+    _site_parsers(sub)
     return p
 
 
+def _default_action(argv: list[str]) -> list[str]:
+    """`swarm tracker --camera ...` still means `swarm tracker track --camera ...`."""
+    if len(argv) >= 2 and argv[0] == "tracker" and argv[1] not in ("track", "calibrate", "-h", "--help"):
+        return ["tracker", "track", *argv[1:]]
+    return argv
+
+
 def main(argv: list[str] | None = None) -> int:
-    a = parser().parse_args(argv)
+    a = parser().parse_args(_default_action(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(level=logging.DEBUG if a.verbose else logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     logging.getLogger("matplotlib").setLevel(logging.WARNING)

@@ -135,13 +135,9 @@ def tracker(a: argparse.Namespace) -> int:
     from tracker import node as tracker_node
 
     if a.action == "calibrate":
-        if a.calibration is None:
-            raise ConfigError("calibrate needs --calibration FILE.toml to write")
         board = calibrate.BoardSpec(calibrate.parse_squares(a.squares), a.square_size, a.marker_size,
                                     a.board_dictionary)
         return calibrate.main(calibrate.CalibrateConfig(a.camera, a.calibration, board))
-    if a.arena is None:
-        raise ConfigError("--arena FILE.toml is required")
     return tracker_node.main(tracker_node.load_config(a.camera, a.arena, a.calibration, zenoh_of(a), a.dump,
                                                       a.preview, a.video_out, a.pace))
 

@@ -19,10 +19,13 @@ from swarm.progress import Progress
 
 
 def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    out: dict[str, argparse.ArgumentParser] = {}
     for a in p._actions:
         if isinstance(a, argparse._SubParsersAction):
-            return dict(a.choices)
-    return {}
+            for name, sp in a.choices.items():
+                out[name] = sp
+                out |= {f"{name} {k}": v for k, v in _subparsers(sp).items()}
+    return out
 
 
 def test_every_subcommand_and_flag_has_help() -> None:
@@ -50,7 +53,16 @@ def test_top_level_help_is_for_users_and_version_prints(capsys: pytest.CaptureFi
 def test_tracker_calibrate_help_is_its_own(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         cli.main(["tracker", "calibrate", "--help"])
-    assert "calibrate" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "--square-size" in out and "--dump" not in out and "--connect" not in out
+    with pytest.raises(SystemExit):
+        cli.main(["tracker", "--help"])
+    assert "--square-size" not in capsys.readouterr().out
+
+
+def test_tracker_without_an_action_still_tracks() -> None:
+    a = cli.parser().parse_args(cli._default_action(["tracker", "--camera", "0", "--arena", "a.toml"]))
+    assert a.action == "track" and a.camera == "0" and a.func.__name__ == "tracker"
 
 
 def test_overrides_set_nested_keys_array_items_and_bare_words() -> None:
