@@ -149,9 +149,15 @@ def gateway(a: argparse.Namespace) -> int:
     return gateway_node.main(load_gateway_config(a.robots, a.port, zenoh_of(a)))
 
 
+def _needs_router(a: argparse.Namespace) -> None:
+    if a.mode == "client" and not a.connect and not a.config:
+        raise ConfigError("needs --connect ENDPOINT: the router of the run, e.g. tcp/127.0.0.1:7447")
+
+
 def view(a: argparse.Namespace) -> int:
     from swarm import view as view_mod
 
+    _needs_router(a)
     return view_mod.main(view_mod.ViewConfig(zenoh_of(a), *view_mod.host_port(a.serve), a.scenario, a.rate))
 
 
@@ -180,10 +186,12 @@ def plot(a: argparse.Namespace) -> int:
 def echo(a: argparse.Namespace) -> int:
     from swarm import topics
 
+    _needs_router(a)
     return topics.echo(zenoh_of(a), a.key, a.count)
 
 
 def hz(a: argparse.Namespace) -> int:
     from swarm import topics
 
+    _needs_router(a)
     return topics.hz(zenoh_of(a), a.key, a.count, a.window)

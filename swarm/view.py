@@ -190,6 +190,8 @@ def main(cfg: ViewConfig) -> int:
         subs = subscribe(session, state)
         try:
             asyncio.run(serve(cfg, session, state))
+        except KeyboardInterrupt:  # Ctrl-C before the server's own handlers were installed
+            pass
         finally:
             for s in subs:
                 s.undeclare()  # type: ignore[attr-defined]
