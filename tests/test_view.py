@@ -126,7 +126,7 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
         rc = fleet.children["run"].proc.wait(30)
     except subprocess.TimeoutExpired:
         raise AssertionError(f"swarm run did not stop on SIGINT\n{dump_logs(fleet)}") from None
-    assert rc == 130
+    assert rc in (0, 130), dump_logs(fleet)  # 0: on a very slow machine every robot reached first
     frames = {f.seq: f for f in recording.frames(rec)}
     shown = frames[got["seq"]]
     assert sorted((r["id"], round(r["x"], 2), round(r["y"], 2)) for r in got["drawn"]) == \
