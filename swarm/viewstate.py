@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -60,6 +61,7 @@ class ViewState:
         self._target_track: dict[int, deque[tuple[float, float]]] = {}
         self._reached: set[int] = set()
         self._frame: Frame | None = None
+        self._frame_at: float | None = None  # wall clock of the last frame: a stopped run shows as quiet
         self._seen = (-1.0, -1.0)  # furthest x, y seen: the arena's extent when no scenario says it
 
     # --- inputs, from zenoh's threads -------------------------------------------------
@@ -67,6 +69,7 @@ class ViewState:
         with self._lock:
             self._frame_raw = payload
             self._frames_in += 1
+            self._frame_at = time.monotonic()
 
     def on_gbest(self, key: str, payload: bytes) -> None:
         msg = self.drops.decode(key, payload, GBest.decode, None)
@@ -150,6 +153,7 @@ class ViewState:
                 "seq": None if f is None else f.seq,
                 "t": None if f is None else round(f.stamp, 2),
                 "frames_in": self._frames_in,
+                "quiet_s": None if self._frame_at is None else round(time.monotonic() - self._frame_at, 1),
                 "arena": {"width": st.width or max(10.0, self._seen[0] + 10),
                           "height": st.height or max(10.0, self._seen[1] + 10),
                           "home": st.home, "obstacles": st.obstacles, "robot_radius": ROBOT_RADIUS},

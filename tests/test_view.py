@@ -51,6 +51,7 @@ def test_snapshot_has_every_robot_at_its_latest_pose_and_the_best_claim() -> Non
     assert s["targets"][0]["path"][0] == (150.0, 105.0) and len(s["targets"][0]["path"]) == 4
     assert s["health"][0]["process"] == "world/0" and s["health"][0]["dropped"] == 2
     assert s["view_dropped"] == 1
+    assert 0 <= s["quiet_s"] < 60
     json.dumps(s)  # what the page is sent
 
 
