@@ -109,9 +109,9 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
             "return s && s.robots.length === 6 && s.seq > 10 && s.counts.alive === 6 ? "
             "{seq: s.seq, drawn: window.view.drawn, n: document.querySelectorAll('#robots li').length,"
             " clock: document.getElementById('clock').textContent,"
-            " pixels: window.view.drawn.map(r => window.view.pixelAt(r.x - Math.cos(r.theta) * 1.5,"
-            "                                                      r.y - Math.sin(r.theta) * 1.5))} : null"), 60,
-            "the page to show six live robots")
+            " pixels: window.view.drawn.map(r => [window.view.colour(r.id), [0, 1, 2, 3, 4, 5, 6, 7].map(k =>"
+            "   window.view.pixelAt(r.x + 2 * Math.cos(k * Math.PI / 4), r.y + 2 * Math.sin(k * Math.PI / 4)))])}"
+            " : null"), 60, "the page to show six live robots")
         assert isinstance(got, dict)
         shot = tmp_path / "view.png"
         assert driver.save_screenshot(str(shot))
@@ -119,9 +119,10 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
     finally:
         driver.quit()
     assert got["n"] == 6 and float(got["clock"]) > 0
-    # The robot's own colour is painted behind its centre (not the white floor or the grey home).
-    for px in got["pixels"]:
-        assert px[3] == 255 and not (px[0] == px[1] == px[2]), px
+    # Each robot's own colour is painted around its centre (2 cm out, inside its 3.5 cm radius;
+    # its heading line, its id, a gBest cross or a neighbour may cover a few of the 8 points).
+    for colour, ring in got["pixels"]:
+        assert sum(px[:3] == colour for px in ring) >= 4, (colour, ring)
     fleet.signal("run", signal.SIGINT)
     try:
         rc = fleet.children["run"].proc.wait(30)
