@@ -35,6 +35,14 @@ FRAME_ID: Final = "arena"
 SCENE_TOPIC: Final = "/scene"  # foxglove.SceneUpdate
 POSES_TOPIC: Final = "/robots"  # foxglove.PosesInFrame
 M: Final = 0.01  # m per cm
+IDS_UP_TO: Final = 30  # robots labelled with their id; beyond, labels hide the swarm and cost the most
+ROBOTS_PER_SCENE_STEP: Final = 50  # one scene per frame up to 50 robots, then every (n / 50)th frame
+
+
+def scene_stride(robots: int) -> int:
+    """Frames per SceneUpdate: building one costs ~0.1 ms per robot in Python, so large swarms
+    get every k-th frame (deterministic, so a seed still gives the same file)."""
+    return max(1, robots // ROBOTS_PER_SCENE_STEP)
 
 GREY, DARK, RED, BLACK = Color(r=0.85, g=0.88, b=0.93, a=1), Color(r=0.3, g=0.3, b=0.3, a=1), \
     Color(r=0.84, g=0.15, b=0.16, a=0.35), Color(r=0, g=0, b=0, a=1)
@@ -100,8 +108,9 @@ def scene(f: Frame, gbest: dict[int, GBest], st: Static | None = None) -> SceneU
         robots.arrows.append(ArrowPrimitive(pose=_at(p.x, p.y, 5.5, p.theta), shaft_length=4 * M,
                                             shaft_diameter=0.8 * M, head_length=2 * M, head_diameter=2 * M,
                                             color=BLACK))
-        robots.texts.append(TextPrimitive(pose=_at(p.x, p.y, 8), billboard=True, font_size=12,
-                                          scale_invariant=True, color=BLACK, text=str(p.robot)))
+        if len(f.poses) <= IDS_UP_TO:
+            robots.texts.append(TextPrimitive(pose=_at(p.x, p.y, 8), billboard=True, font_size=12,
+                                              scale_invariant=True, color=BLACK, text=str(p.robot)))
     out.entities.append(robots)
     claims = SceneEntity(timestamp=ts, frame_id=FRAME_ID, id="gbest")
     for g in gbest.values():

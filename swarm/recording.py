@@ -6,7 +6,8 @@ wall clock over Zenoh, simulated time in the in-process mode. Liveliness and
 queries are not pub/sub traffic and are not recorded.
 
 Beside them, channels in Foxglove's well-known protobuf schemas
-(swarm/foxglove.py: /scene, a SceneUpdate per frame; /robots, PosesInFrame),
+(swarm/foxglove.py: /scene, a SceneUpdate per frame, every (n / 50)th frame
+for n > 100 robots; /robots, PosesInFrame per frame),
 so Foxglove and Lichtblick draw a recording without a plug-in, and a
 "pso-swarm.arena" metadata record (arena size, home, obstacles, target
 paths) so `swarm plot` draws the arena it ran in. Readers of older files,
@@ -62,7 +63,7 @@ class McapLog:
         self._kinds: dict[str, str] = {}
         self._fg: dict[str, int] = {}
         self._gbest: dict[int, GBest] = {}
-        self._frames = 0
+        self.frames = 0  # frames seen, for a caller waiting on the last one
         self._lock = threading.Lock()
         self.count = 0
 
@@ -95,10 +96,11 @@ class McapLog:
                         self._gbest[g.target] = g
                 elif kind == "frame":
                     f = Frame.decode(payload)
-                    first = self._frames == 0
-                    self._frames += 1
-                    self._foxglove(foxglove.SCENE_TOPIC, foxglove.scene(f, self._gbest, self._static if first
-                                                                        else None), t_ns)
+                    first = self.frames == 0
+                    self.frames += 1
+                    if first or self.frames % foxglove.scene_stride(len(f.poses)) == 0:
+                        self._foxglove(foxglove.SCENE_TOPIC, foxglove.scene(
+                            f, self._gbest, self._static if first else None), t_ns)
                     self._foxglove(foxglove.POSES_TOPIC, foxglove.poses(f), t_ns)
             except BadMessage:
                 pass  # kept as it came on its own channel; nothing to draw

@@ -82,7 +82,8 @@ def test_record_then_replay_gives_the_same_poses(tmp_path, fleet, router):
                                         *client_args(router)))
         fleet.children["replay"].proc.wait(timeout=60)
         assert fleet.children["replay"].proc.returncode == 0
-        wait_for(lambda: log.count >= probes + 500 * 6 * 2 + 500, 10, "every replayed message")
+        # Claims count too, so wait for the frames themselves: the last ones can still be in flight.
+        wait_for(lambda: log.count >= probes + 500 * 6 * 2 + 500 and log.frames >= 500, 30, "every replayed message")
     got = frames(again)
     assert [f.seq for f in got] == list(range(500))
     assert np.array_equal(pose_track(got)[1], original)
