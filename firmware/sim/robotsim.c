@@ -15,6 +15,9 @@
  *                     duty 0..255 as the pin sees it, rev = DIR pin, on = compare output connected
  *   time              -> ok <sim time ns>
  *   peek <addr>       -> ok <byte> of data space (registers at 0x20.., SRAM at 0x100..)
+ *   jump <addr>       set the program counter to a flash byte address: a fault injection,
+ *                     e.g. the address of avr-libc's __stop_program loop hangs the main loop
+ *   resets            -> ok <n>: resets since start (the watchdog's, in practice)
  *   quit              exit at once
  *
  * The harness never sleeps in lock-step: simulated time advances only in `run`, so
@@ -99,6 +102,8 @@ static void no_sleep(avr_t *a, avr_cycle_count_t how_long)
 	(void)a; (void)how_long;
 }
 
+static unsigned long resets;	/* times the core came back to its reset vector */
+
 static uint64_t sim_ns(void)
 {
 	return (uint64_t)((double)avr->cycle * 1e9 / avr->frequency);
@@ -107,10 +112,14 @@ static uint64_t sim_ns(void)
 static int step_until(avr_cycle_count_t target)
 {
 	while (avr->cycle < target) {
+		avr_flashaddr_t was = avr->pc;
 		int st = avr_run(avr);
 
 		if (st == cpu_Done || st == cpu_Crashed)
 			return -1;
+		/* A reset puts the PC back on the reset vector; the firmware never jumps there. */
+		if (avr->pc == avr->reset_pc && was != avr->reset_pc)
+			resets++;
 	}
 	return 0;
 }
@@ -219,6 +228,18 @@ static int handle(char *line, int lockstep)
 		}
 		avr_raise_irq(irq, a2[0] - '0');
 		reply("ok");
+	} else if (!strcmp(cmd, "resets")) {
+		reply("ok %lu", resets);
+	} else if (!strcmp(cmd, "jump")) {
+		char *end;
+		unsigned long addr = a1 ? strtoul(a1, &end, 0) : 0;
+
+		if (!a1 || *end || addr >= avr->flashend || addr % 2)
+			reply("err jump wants an even flash byte address < 0x%x", avr->flashend);
+		else {
+			avr->pc = (avr_flashaddr_t)addr;
+			reply("ok");
+		}
 	} else if (!strcmp(cmd, "peek")) {
 		unsigned long addr = a1 ? strtoul(a1, NULL, 0) : 0;
 

@@ -6,14 +6,6 @@ Missing avr-gcc or simavr headers FAIL the tests (never skip): `make toolchain` 
 
 from __future__ import annotations
 
-import contextlib
-import os
-import selectors
-import shutil
-import signal
-import subprocess
-import termios
-import tty
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,17 +17,12 @@ from digi.xbee.packets.base import XBeePacket
 from digi.xbee.packets.common import ReceivePacket, TransmitPacket
 from digi.xbee.packets.raw import RX16Packet, RX64Packet
 
-from agents import const
 from gateway import payload as pl
+from hil import robotsim as rs
 
 ROOT = Path(__file__).resolve().parents[2]
-FIRMWARE = ROOT / "firmware"
-REPLY_TIMEOUT = 20.0  # s wall, a harness reply slower than this means it hung
-TOOLCHAIN_HINT = ("run `make toolchain` "
-                  "(apt: gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-config)")
-
-# Sensor pins of the firmware (firmware/main.c): active low.
-SENSOR_PINS = {const.SENSOR_LEFT: "C0", const.SENSOR_FRONT: "C1", const.SENSOR_RIGHT: "C2"}
+FIRMWARE = rs.FIRMWARE
+SENSOR_PINS = rs.SENSOR_PINS
 SOURCE_64 = XBee64BitAddress.from_hex_string("0013A20040A1B2C3")
 SOURCE_16 = XBee16BitAddress.from_hex_string("1234")
 
@@ -52,24 +39,17 @@ class Build:
 
 
 def _check_toolchain() -> None:
-    missing = [tool for tool in ("avr-gcc", "avr-objcopy", "avr-size", "gcc", "make", "pkg-config")
-               if shutil.which(tool) is None]
-    if missing:
-        pytest.fail(f"firmware toolchain missing {missing}: {TOOLCHAIN_HINT}")
-    for header in ("/usr/include/simavr/sim_avr.h", "/usr/include/simavr/parts/uart_pty.h",
-                   "/usr/include/simavr/avr/avr_mcu_section.h"):
-        if not Path(header).exists():
-            pytest.fail(f"simavr header {header} missing: {TOOLCHAIN_HINT}")
-    if subprocess.run(["pkg-config", "--exists", "simavr", "simavrparts"], check=False).returncode:
-        pytest.fail(f"pkg-config knows no simavr/simavrparts: {TOOLCHAIN_HINT}")
+    try:
+        rs.check_toolchain()
+    except rs.BuildError as exc:
+        pytest.fail(str(exc))
 
 
 def _make(*args: str) -> str:
-    proc = subprocess.run(["make", "--no-print-directory", *args], check=False, capture_output=True,
-                          text=True)
-    if proc.returncode:
-        pytest.fail(f"make {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}")
-    return proc.stdout
+    try:
+        return rs.make(*args)
+    except rs.BuildError as exc:
+        pytest.fail(str(exc))
 
 
 @pytest.fixture(scope="session")
@@ -147,94 +127,11 @@ def parse_status(frame: bytes) -> pl.Status:
     return pl.Status.decode(bytes(pkt.rf_data))
 
 
-# --- The harness in lock-step --------------------------------------------------
-@dataclass(frozen=True)
-class Motors:
-    left_duty: int
-    left_reverse: bool
-    right_duty: int
-    right_reverse: bool
-    left_on: bool  # compare output connected
-    right_on: bool
-
-    @property
-    def still(self) -> bool:
-        return self.left_duty == 0 and self.right_duty == 0
+# --- The harness in lock-step (hil.robotsim, with the tests' status parsing) ---------
+Motors = rs.Motors
 
 
-class Sim:
-    """One robotsim process; every call waits for its reply line with a deadline."""
-
-    def __init__(self, robotsim: Path, elf: Path, *extra: str) -> None:
-        self.proc = subprocess.Popen([str(robotsim), *extra, str(elf)], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-        assert self.proc.stdin and self.proc.stdout
-        self._sel = selectors.DefaultSelector()
-        self._sel.register(self.proc.stdout, selectors.EVENT_READ)
-        self._buf = b""
-        self.uart_out = b""  # everything the robot sent, unparsed
-        self.now_ns = 0
-
-    def readline(self, timeout: float = REPLY_TIMEOUT) -> str:
-        assert self.proc.stdout
-        fd = self.proc.stdout.fileno()
-        deadline = timeout
-        while b"\n" not in self._buf:
-            if not self._sel.select(deadline):
-                raise TimeoutError("robotsim did not answer")
-            chunk = os.read(fd, 65536)
-            if not chunk:
-                err = self.proc.stderr.read().decode() if self.proc.stderr else ""
-                raise RuntimeError(f"robotsim exited: {err}")
-            self._buf += chunk
-        line, self._buf = self._buf.split(b"\n", 1)
-        return line.decode()
-
-    def open_pty(self) -> int:
-        """In --pty mode: the raw, flushed fd of the pty robotsim announces first."""
-        line = self.readline().split()
-        assert line[0] == "pty", line
-        fd = os.open(line[1], os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
-        termios.tcflush(fd, termios.TCIOFLUSH)
-        return fd
-
-    def cmd(self, line: str) -> list[str]:
-        assert self.proc.stdin
-        self.proc.stdin.write(line.encode() + b"\n")
-        self.proc.stdin.flush()
-        reply = self.readline().split()
-        assert reply and reply[0] == "ok", f"{line!r} -> {reply}"
-        return reply[1:]
-
-    def uart(self, data: bytes) -> None:
-        for k in range(0, len(data), 2048):
-            self.cmd("uart " + data[k : k + 2048].hex())
-
-    def run(self, us: float) -> bytes:
-        t, out = self.cmd(f"run {us}")
-        self.now_ns = int(t)
-        new = b"" if out == "-" else bytes.fromhex(out)
-        self.uart_out += new
-        return new
-
-    def motors(self) -> Motors:
-        v = [int(x) for x in self.cmd("motors")]
-        return Motors(v[0], bool(v[1]), v[2], bool(v[3]), bool(v[4]), bool(v[5]))
-
-    def set_sensors(self, bits: int) -> None:
-        for bit, pin in SENSOR_PINS.items():
-            self.cmd(f"pin {pin} {0 if bits & bit else 1}")  # active low
-
-    def run_until(self, cond, limit_us: float, step_us: float = 100.0) -> bool:
-        """Advance in steps until cond() holds; False if limit_us of sim time passed first."""
-        t_end = self.now_ns + limit_us * 1000
-        while self.now_ns < t_end:
-            self.run(step_us)
-            if cond():
-                return True
-        return False
-
+class Sim(rs.RobotSim):
     def statuses_peek(self) -> list[pl.Status]:
         """Complete status frames so far, without consuming them."""
         return [parse_status(f) for f in split_frames(self.uart_out)[0]]
@@ -242,26 +139,6 @@ class Sim:
     def statuses(self) -> list[pl.Status]:
         frames, self.uart_out = split_frames(self.uart_out)
         return [parse_status(f) for f in frames]
-
-    def close(self) -> None:
-        try:
-            if self.proc.poll() is None:
-                assert self.proc.stdin
-                try:
-                    self.proc.stdin.write(b"quit\n")
-                    self.proc.stdin.flush()
-                except BrokenPipeError:
-                    pass
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    self.proc.wait(timeout=2)
-        finally:
-            if self.proc.poll() is None:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
-            self._sel.close()
-            for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
-                if f:
-                    f.close()
 
 
 @pytest.fixture

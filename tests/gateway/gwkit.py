@@ -22,7 +22,7 @@ from swarm.launch import Fleet, swarm_cmd
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from xbee_sim import SimXBee  # noqa: E402
+from hil.xbee import SimXBee  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location("fwkit_for_gateway", HERE.parent / "firmware" / "fwkit.py")
 assert _spec and _spec.loader

@@ -8,9 +8,9 @@ from pathlib import Path
 import zenoh
 from gwkit import Publisher, Seen, address, robots_toml, start_gateway
 from swarmkit import dump_logs, wait_for
-from xbee_sim import SimXBee
 
 from gateway import payload as pl
+from hil.xbee import SimXBee
 from swarm.launch import Fleet
 
 T = 15.0  # s wall

@@ -8,10 +8,10 @@ import pytest
 import zenoh
 from gwkit import Publisher, Seen, address, robots_toml, start_gateway
 from swarmkit import dump_logs, wait_for
-from xbee_sim import SimXBee
 
 from agents import keys
 from gateway import payload as pl
+from hil.xbee import SimXBee
 from swarm.launch import Fleet
 
 T = 15.0  # s wall, generous: the gateway child starts python, zenoh and the handshake

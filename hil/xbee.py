@@ -1,11 +1,14 @@
-"""A simulated XBee coordinator and the air behind it, for gateway tests.
+"""A simulated XBee coordinator and the air behind it: gateway tests and hardware in the loop.
 
 The gateway opens `path` (a symlink to a pty slave, like /dev/serial/by-id/...).
 The simulator answers the AT queries XBeeDevice.open() sends, turns transmit
 requests into receive frames for the addressed robot(s) and sends a transmit
 status, and turns each robot's transmit requests into receive frames for the
 gateway. Robots are either real firmware on a pty (robotsim --pty) or fakes
-whose RF payloads the test reads and writes directly.
+whose RF payloads the test reads and writes directly. With `on_transmit` set
+(hardware in the loop), a transmit request is handed to it instead: the caller's
+radio model decides when and whether it arrives, and answers the transmit
+status with `transmit_status` once it knows.
 
 `unplug()` closes the pty (the gateway's reads fail, as on a USB unplug) and
 removes the symlink; `plug()` makes a new pty behind the same path.
@@ -22,6 +25,7 @@ import os
 import select
 import threading
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -95,9 +99,21 @@ AT_ANSWERS: dict[str, bytes] = {
 }
 
 
+@dataclass(frozen=True)
+class Transmission:
+    """A transmit request from the gateway, as the coordinator took it off the serial line."""
+
+    kind: int  # 0x00 TX64 or 0x10 Transmit Request
+    dest: str  # 64-bit address, upper-case hex; BROADCAST for a broadcast
+    frame_id: int  # 0: the gateway wants no transmit status
+    rf_data: bytes
+
+
 class SimXBee:
-    def __init__(self, path: Path, family: str = "802.15.4", api_mode: int = 2) -> None:
+    def __init__(self, path: Path, family: str = "802.15.4", api_mode: int = 2,
+                 on_transmit: Callable[[Transmission], None] | None = None) -> None:
         self.path = path
+        self.on_transmit = on_transmit
         self.family = family
         self.api_mode = api_mode
         self.robots: dict[str, Robot] = {}
@@ -213,6 +229,9 @@ class SimXBee:
             dest, fid, rf = str(txp.x64bit_dest_addr), txp.frame_id, bytes(txp.rf_data)
         else:
             return
+        if self.on_transmit is not None:
+            self.on_transmit(Transmission(kind, dest.upper(), fid, rf))
+            return
         ok = True
         if dest == BROADCAST:
             for r in self.robots.values():
@@ -222,12 +241,16 @@ class SimXBee:
         else:
             ok = False
         if fid:
-            self.statuses_sent += 1
-            st = TransmitStatus.SUCCESS if ok else TransmitStatus.NO_ACK
-            if kind == 0x00:
-                self._reply(TXStatusPacket(fid, st))
-            else:
-                self._reply(TransmitStatusPacket(fid, XBee16BitAddress.from_hex_string("FFFE"), 0, st))
+            self.transmit_status(kind, fid, ok)
+
+    def transmit_status(self, kind: int, frame_id: int, ok: bool) -> None:
+        """The module's answer to a transmit request: delivered (acked) or not."""
+        self.statuses_sent += 1
+        st = TransmitStatus.SUCCESS if ok else TransmitStatus.NO_ACK
+        if kind == 0x00:
+            self._reply(TXStatusPacket(frame_id, st))
+        else:
+            self._reply(TransmitStatusPacket(frame_id, XBee16BitAddress.from_hex_string("FFFE"), 0, st))
 
     def close(self) -> None:
         self._stop.set()
