@@ -256,3 +256,28 @@ class SimXBee:
         self._stop.set()
         self._thread.join(timeout=5)
         self.unplug()
+
+
+def address(robot: int) -> str:
+    """The 64-bit radio address of a robot's XBee in simulated runs."""
+    return f"0013A20040A1B2{robot:02X}"
+
+
+def robots_toml(path: Path, ids: list[int], mode: str, handshake: bool = True) -> Path:
+    """A gateway robots file for simulated radios (deploy/robots.toml's format)."""
+    lines = ["[radio]", "baud = 38400", f'mode = "{mode}"', f"handshake = {str(handshake).lower()}", ""]
+    for rid in ids:
+        lines += ["[[robots]]", f"id = {rid}", f'address = "{address(rid)}"', ""]
+    path.write_text("\n".join(lines))
+    return path
+
+
+def to_robot(rf_data: bytes) -> bytes:
+    """The escaped 0x80 frame a robot's XBee puts on its UART for an RF payload from the coordinator."""
+    src = XBee64BitAddress.from_hex_string(COORDINATOR)
+    return bytes(RX64Packet(src, 40, 0, rf_data=bytearray(rf_data)).output(escaped=True))
+
+
+def from_robot(frame: bytes) -> bytes:
+    """The RF payload of a robot's unescaped 0x10 transmit request."""
+    return bytes(TransmitPacket.create_packet(bytearray(frame), OperatingMode.API_MODE).rf_data)

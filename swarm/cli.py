@@ -64,6 +64,16 @@ def _sets(p: argparse.ArgumentParser, what: str) -> None:
                    help=f"override a {what} key, value in TOML (e.g. controller.w=0.7); repeatable")
 
 
+def _hil_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--hil", action="store_true",
+                   help="hardware in the loop: each body runs its firmware in simavr, commands go over the real "
+                        "gateway, a simulated XBee coordinator and a radio model (lockstep; docs/hil.md)")
+    p.add_argument("--hil-config", type=Path, metavar="FILE.toml",
+                   help="radio mode, loss and latency, and faults to inject (docs/hil.md)")
+    p.add_argument("--hil-build", type=Path, metavar="DIR",
+                   help="where the firmware and simavr harness are built (default: OUT/firmware)")
+
+
 def _run_parsers(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser("run", help="run a scenario: router, world and one agent process per robot",
                        description="Run a scenario on loopback and write summary.json and the pictures.")
@@ -76,6 +86,7 @@ def _run_parsers(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--per-process", type=int, default=1, metavar="N", help="agents hosted by one process")
     r.add_argument("--in-process", action="store_true", help="the fast mode: one process, in-memory bus")
     _sets(r, "scenario")
+    _hil_args(r)
     _clock_args(r)
     r.set_defaults(func=c.run)
 
@@ -85,7 +96,7 @@ def _run_parsers(sub: argparse._SubParsersAction) -> None:
     _seed(d)
     _sets(d, "scenario")
     d.set_defaults(func=c.run, scenario=c.DEMO_SCENARIO, port=None, record=None, per_process=1,
-                   in_process=False, clock=None)
+                   in_process=False, clock=None, hil=False, hil_config=None, hil_build=None)
 
     ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
     ex.add_argument("sweep", type=Path, metavar="SWEEP.toml", help="sweep TOML (experiments/*.toml)")
@@ -125,6 +136,7 @@ def _process_parsers(sub: argparse._SubParsersAction) -> None:
     _seed(w)
     w.add_argument("--wait-agents", type=int, help="agents alive before the first step (default: all)")
     w.add_argument("--checkpoint", type=Path, metavar="FILE", help="save the run here and resume from it on start")
+    _hil_args(w)
     _clock_args(w)
     _zenoh_args(w)
     w.set_defaults(func=c.world)

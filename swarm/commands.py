@@ -33,7 +33,7 @@ def run(a: argparse.Namespace) -> int:
 
     scenario = materialise(a.scenario, a.sets, a.out / "scenario.toml")
     return run_mod.main(run_mod.RunConfig(scenario, a.out, a.seed, a.clock, a.port, a.record, a.per_process,
-                                          a.in_process))
+                                          a.in_process, a.hil, a.hil_config, a.hil_build))
 
 
 def experiment(a: argparse.Namespace) -> int:
@@ -101,6 +101,14 @@ def world(a: argparse.Namespace) -> int:
     from world.scenario import load_scenario
 
     sc = load_scenario(a.scenario, a.seed, a.clock)
+    if a.hil:
+        from hil import world as hil_world
+        from hil.config import load_hil_config
+
+        if a.out is None or sc.clock != "lockstep":
+            raise ConfigError("--hil needs --out and runs in lockstep")
+        return hil_world.main(hil_world.HilWorldConfig(
+            sc, zenoh_of(a), a.out, load_hil_config(a.hil_config, sc.robots), a.hil_build or a.out / "firmware"))
     return world_node.main(world_node.WorldConfig(sc, zenoh_of(a), a.out, a.wait_agents, checkpoint=a.checkpoint))
 
 

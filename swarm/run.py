@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.bus import session_for
-from agents.config import ZenohConfig
+from agents.config import ConfigError, ZenohConfig
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 from swarm.recording import McapLog, recording
 from swarm.viewstate import Static
@@ -35,6 +35,9 @@ class RunConfig:
     record: Path | None = None  # MCAP file of all bus traffic
     per_process: int = 1  # agents hosted by one agent process
     in_process: bool = False  # the fast mode: world/local.py, no processes, no network
+    hil: bool = False  # hardware in the loop: firmware in simavr, the real gateway, a radio model
+    hil_config: Path | None = None
+    hil_build: Path | None = None  # firmware build directory; default OUT/firmware
 
 
 class RunFailed(RuntimeError):
@@ -45,6 +48,7 @@ def run(cfg: RunConfig) -> dict[str, Any]:
     sc = load_scenario(cfg.scenario, cfg.seed, cfg.clock)  # fail here, before any process starts
     if cfg.in_process:
         return _run_in_process(cfg, sc)
+    hil = _hil_args(cfg, sc)
     port = cfg.port or free_port()
     if cfg.port:
         _check_free(port)
@@ -63,7 +67,9 @@ def run(cfg: RunConfig) -> dict[str, Any]:
             session = stack.enter_context(session_for(ZenohConfig(mode="client", connect=(endpoint,))))
             stack.enter_context(recording(session, cfg.record, Static.of(sc)))
         fleet.start("world", swarm_cmd("world", str(cfg.scenario), "--out", str(cfg.out), *common, *seed,
-                                       *clock), show_stderr=True)
+                                       *clock, *hil), show_stderr=True)
+        if cfg.hil:
+            _start_gateway(fleet, cfg, sc, common)
         for i in range(0, sc.robots, cfg.per_process):
             ids = f"{i}-{min(i + cfg.per_process, sc.robots) - 1}"
             which = ["--id", str(i)] if cfg.per_process == 1 else ["--ids", ids]
@@ -90,6 +96,30 @@ def _check_free(port: int) -> None:
         except OSError as exc:
             raise RunFailed(f"cannot start the router on 127.0.0.1:{port}: {exc.strerror}; "
                             "choose another --port, or leave it out for a free one") from None
+
+
+def _hil_args(cfg: RunConfig, sc: Scenario) -> list[str]:
+    if not cfg.hil:
+        return []
+    if sc.clock != "lockstep":
+        raise ConfigError(f"{cfg.scenario}: --hil runs in lockstep (clock = \"lockstep\" or --lockstep)")
+    from hil.config import load_hil_config
+
+    load_hil_config(cfg.hil_config, sc.robots)  # fail here, before any process starts
+    out = ["--hil", "--hil-build", str(cfg.hil_build or cfg.out / "firmware")]
+    return out + (["--hil-config", str(cfg.hil_config)] if cfg.hil_config else [])
+
+
+def _start_gateway(fleet: Fleet, cfg: RunConfig, sc: Scenario, common: list[str]) -> None:
+    """The real gateway on the world's simulated coordinator; it retries until the pty exists."""
+    from hil import world as hil_world
+    from hil.config import load_hil_config
+    from hil.xbee import robots_toml
+
+    robots = robots_toml(cfg.out / hil_world.ROBOTS_NAME, list(range(sc.robots)),
+                         load_hil_config(cfg.hil_config, sc.robots).mode)
+    fleet.start("gateway", swarm_cmd("gateway", "--port", str(hil_world.port_path(cfg.out)),
+                                     "--robots", str(robots), *common))
 
 
 def _run_in_process(cfg: RunConfig, sc: Scenario) -> dict[str, Any]:

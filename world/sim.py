@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -139,6 +139,13 @@ class Collisions:
                 "robot_obstacle": self.robot_obstacle}
 
 
+class Bodies(Protocol):
+    """Robot bodies that drive themselves, e.g. firmware in simavr (hil/bodies.py): given the
+    poses and each robot's sensor bits, the poses dt later and who ran the reflex (0/1 each)."""
+
+    def drive(self, state: np.ndarray, sensors: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 class Arena:
     """Every robot body, the targets and the obstacles, stepped H at a time."""
 
@@ -155,6 +162,7 @@ class Arena:
         self.reflex_steps = np.zeros(self.n, dtype=int)
         self.sensors = np.zeros(self.n, dtype=int)
         self.trail: list[np.ndarray] = [self.state[:, :2].copy()]
+        self.bodies: Bodies | None = None  # None: the simulated body of `step`, commands applied here
         # Contacts already counted, so one long touch is one collision.
         self._touch_rr: set[tuple[int, int]] = set()
         self._touch_wall: set[int] = set()
@@ -218,7 +226,10 @@ class Arena:
         """Advance H. `commands` maps robot to wheel speeds; a robot without one stops."""
         dt = self.sc.step
         prev = self.state[:, :2].copy()
-        for i in range(self.n):
+        if self.bodies is not None:  # they take their commands themselves (over the radio)
+            self.state, reflexed = self.bodies.drive(self.state.copy(), self.sensors, dt)
+            self.reflex_steps += reflexed
+        for i in range(self.n if self.bodies is None else 0):
             # Like the firmware: no fresh command, motors off, reflex included, so a robot
             # whose host is gone stays put; with one, the reflex overrides it.
             wheels = commands.get(i)

@@ -22,7 +22,7 @@ from swarm.launch import Fleet, swarm_cmd
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from hil.xbee import SimXBee  # noqa: E402
+from hil.xbee import SimXBee, address, robots_toml  # noqa: E402, F401  (re-exported to the tests)
 
 _spec = importlib.util.spec_from_file_location("fwkit_for_gateway", HERE.parent / "firmware" / "fwkit.py")
 assert _spec and _spec.loader
@@ -31,18 +31,6 @@ sys.modules[_spec.name] = fw  # dataclasses look their module up there
 _spec.loader.exec_module(fw)
 
 ROOT = HERE.parents[1]
-
-
-def address(robot: int) -> str:
-    return f"0013A20040A1B2{robot:02X}"
-
-
-def robots_toml(path: Path, ids: list[int], mode: str, handshake: bool = True) -> Path:
-    lines = ["[radio]", "baud = 38400", f'mode = "{mode}"', f"handshake = {str(handshake).lower()}", ""]
-    for rid in ids:
-        lines += ["[[robots]]", f"id = {rid}", f'address = "{address(rid)}"', ""]
-    path.write_text("\n".join(lines))
-    return path
 
 
 @pytest.fixture

@@ -1,0 +1,338 @@
+"""The world with hardware in the loop: the arena's physics, the firmware in simavr, the radio.
+
+The world still plays the camera (it publishes `swarm/frame`), but it no longer
+moves the robots by their commands nor reports their sensors: each body is its
+firmware (hil/bodies.py), commands reach it only through the real `swarm
+gateway` process, the simulated coordinator on a pty (hil/xbee.py) and the
+radio model (hil/radio.py), and its status frames go back the same way for the
+gateway to publish on `swarm/sensors/<i>`.
+
+Lockstep, step k at simulated time t_k:
+ 1. publish frame k; wait for each live agent's command k (on the bus, like the
+    plain world) and for the gateway to have put it on the serial line;
+ 2. per address, the newest frame the gateway wrote meanwhile goes on the air
+    at t_k (older ones were superseded within one frozen instant: counted);
+ 3. the firmware runs [t_k, t_k + H] with its frames fed at their arrival times;
+ 4. status frames that have arrived by t_k + H are written to the gateway, and
+    the world waits until it has published each one before frame k + 1.
+Simulated time never depends on the wall clock, so a seed gives one run (unicast;
+see docs/hil.md for packed mode's broadcast seq).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import logging
+import queue
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from agents import keys
+from agents.bus import Drops, Inbox, Stop, fetch, session_for
+from agents.config import ZenohConfig
+from agents.const import READY_TIMEOUT
+from agents.messages import Frame, SensorReport, Stats, WheelCommand
+from gateway import payload as pl
+from gateway import relay
+from hil import robotsim as rs
+from hil.bodies import FirmwareBodies
+from hil.config import HilConfig
+from hil.radio import Radio
+from hil.xbee import BROADCAST, SimXBee, Transmission, address, from_robot, to_robot
+from world.plot import write_run
+from world.scenario import Scenario
+from world.sim import make_arena
+
+log = logging.getLogger(__name__)
+PORT_NAME = "ttyXBEE"  # the coordinator's pty, as a symlink in the run directory
+ROBOTS_NAME = "robots.toml"  # the gateway's robots file for the run
+
+
+def port_path(out: Path) -> Path:
+    return out / PORT_NAME
+
+
+@dataclass(frozen=True)
+class HilWorldConfig:
+    scenario: Scenario
+    zenoh: ZenohConfig
+    out: Path
+    hil: HilConfig
+    build: Path  # where the firmware and harness are built
+    ready_timeout: float = READY_TIMEOUT  # s wall
+    progress: bool = True
+
+
+class HilWorld:
+    def __init__(self, cfg: HilWorldConfig) -> None:
+        self.cfg = cfg
+        sc = cfg.scenario
+        self.arena = make_arena(sc)
+        self.n = sc.robots
+        self.drops = Drops()
+        self.radio = Radio(cfg.hil.radio, sc.seed)
+        self.junk = random.Random(sc.seed ^ 0x6A7B)
+        self.by_address = {address(i): i for i in range(self.n)}
+        self.tx: queue.SimpleQueue[Transmission] = queue.SimpleQueue()
+        self.held: list[Transmission] = []  # taken off the queue, not yet on the air
+        self.alive: set[int] = set()
+        self.gateway_alive = False
+        self.latest: dict[int, WheelCommand] = {}
+        self.reports = [0] * self.n  # SensorReports the gateway published, per robot
+        self.expected = [0] * self.n  # status frames written to the gateway, per robot
+        self.uplink: list[tuple[float, int, bytes]] = []  # (arrival s, robot, rf) not yet at the coordinator
+        self.status: list[pl.Status | None] = [None] * self.n
+        self.count = {"missed_commands": 0, "frames_missing": 0, "superseded": 0, "reports_missing": 0,
+                      "garbage_bytes": 0, "garbage_frames": 0}
+        self.garbage_due = sorted(cfg.hil.garbage, key=lambda g: g.at)
+
+    # --- the bus --------------------------------------------------------------------
+    def _drain(self, inbox: Inbox, timeout: float) -> None:
+        item = inbox.get(timeout)
+        if item is None:
+            return
+        key, payload, kind = item
+        if kind == "alive":
+            role, ident = keys.alive_role_id(key)
+            up = payload == b"1"
+            if role == keys.ROLE_GATEWAY:
+                self.gateway_alive = up
+            elif ident.isdigit():
+                (self.alive.add if up else self.alive.discard)(int(ident))
+        elif kind == WheelCommand.KIND:
+            cmd = self.drops.decode(key, payload, WheelCommand.decode, self.cfg.scenario.limits)
+            if cmd is not None and keys.cmd_key(cmd.robot) == key:
+                self.latest[cmd.robot] = cmd
+        elif kind == SensorReport.KIND:
+            rep = self.drops.decode(key, payload, SensorReport.decode, self.cfg.scenario.limits)
+            if rep is not None:
+                self.reports[rep.robot] += 1
+
+    def _wait(self, inbox: Inbox, cond: Any, timeout: float, stop: Stop) -> bool:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            left = deadline - time.monotonic()
+            if left <= 0 or stop:
+                return False
+            self._drain(inbox, min(left, 0.005))
+        return True
+
+    # --- commands: gateway -> air -> firmware ------------------------------------------
+    def _carries(self, tx: Transmission, robot: int, cmd: WheelCommand) -> bool:
+        try:
+            msg = pl.decode(tx.rf_data)
+        except ValueError:
+            return False
+        want = (pl.speed_to_mm_s(cmd.left), pl.speed_to_mm_s(cmd.right))
+        if isinstance(msg, pl.Command):
+            return tx.dest == address(robot) and msg.seq == cmd.seq & 0xFFFF and (msg.left, msg.right) == want
+        if isinstance(msg, pl.PackedCommand):
+            return msg.slot(robot) == want
+        return False
+
+    def _forwarded(self, k: int) -> bool:
+        """Has the gateway put every live agent's command k on the line? Takes frames off the
+        queue only up to the one that completes the step: later ones belong to the next."""
+        pending = {i for i in self.alive if (c := self.latest.get(i)) is not None and c.seq == k}
+        while True:
+            for tx in self.held:
+                pending -= {i for i in pending if self._carries(tx, i, self.latest[i])}
+            if not pending:
+                return True
+            try:
+                self.held.append(self.tx.get_nowait())
+            except queue.Empty:
+                return False
+
+    def _on_air(self, xbee: SimXBee, bodies: FirmwareBodies, t: float) -> None:
+        newest: dict[tuple[str, int], Transmission] = {}
+        for tx in self.held:
+            first = tx.rf_data[pl.PACKED_FIRST_OFFSET] if tx.dest == BROADCAST and len(tx.rf_data) > 3 else -1
+            k = (tx.dest, first)
+            if k in newest:
+                self.count["superseded"] += 1
+                old = newest[k]
+                if old.frame_id:
+                    xbee.transmit_status(old.kind, old.frame_id, True)  # merged into the newer one
+            newest[k] = tx
+        self.held = []
+        for tx in newest.values():
+            if tx.dest == BROADCAST:
+                arrivals = self.radio.broadcast(t, len(tx.rf_data), [self.cfg.hil.link_up(i, t) for i in range(self.n)])
+                for i, at in enumerate(arrivals):
+                    if at is not None:
+                        bodies.deliver(i, at, to_robot(tx.rf_data))
+                continue
+            robot = self.by_address.get(tx.dest)
+            at = None if robot is None else self.radio.unicast(t, len(tx.rf_data), self.cfg.hil.link_up(robot, t))
+            if robot is not None and at is not None:
+                bodies.deliver(robot, at, to_robot(tx.rf_data))
+            if tx.frame_id:
+                xbee.transmit_status(tx.kind, tx.frame_id, at is not None)
+
+    # --- reports: firmware -> air -> gateway -------------------------------------------
+    def _uplink(self, xbee: SimXBee, bodies: FirmwareBodies, t: float) -> None:
+        for sent, robot, frame in bodies.take_outbox():
+            if frame[3] != pl.FRAME_TX_REQUEST:
+                continue
+            rf = from_robot(frame)
+            at = self.radio.unicast(sent, len(rf), self.cfg.hil.link_up(robot, sent))
+            if at is not None:
+                self.uplink.append((at + self.radio.serial_time(len(frame) + 3), robot, rf))
+        self.uplink.sort()
+        while self.uplink and self.uplink[0][0] <= t + 1e-9:
+            _, robot, rf = self.uplink.pop(0)
+            with contextlib.suppress(ValueError):  # the gateway counts what it cannot use
+                self.status[robot] = pl.Status.decode(rf)
+            xbee.robot_says(address(robot), rf)
+            if self.gateway_alive:
+                self.expected[robot] += 1
+
+    def _faults(self, xbee: SimXBee, bodies: FirmwareBodies, t: float) -> None:
+        while self.garbage_due and self.garbage_due[0].at <= t + 1e-9:
+            g = self.garbage_due.pop(0)
+            xbee.to_gateway(self.junk.randbytes(g.serial_bytes))
+            self.count["garbage_bytes"] += g.serial_bytes
+            for _ in range(g.robot_frames):
+                rf = self.junk.randbytes(self.junk.randrange(1, 20))
+                for i in range(self.n):
+                    bodies.deliver(i, t, to_robot(rf))
+                self.count["garbage_frames"] += 1
+
+    # --- the loop ------------------------------------------------------------------------
+    def run(self, stop: Stop) -> dict[str, Any]:
+        cfg, arena = self.cfg, self.arena
+        harness = rs.build_harness(cfg.build)
+        elves = [rs.build_robot(cfg.build, i) for i in range(self.n)]
+        hang = [rs.symbol(e, rs.HANG_SYMBOL) for e in elves]
+        sims: list[rs.RobotSim] = []
+        xbee = SimXBee(port_path(cfg.out), on_transmit=self.tx.put)
+        try:
+            sims += [rs.RobotSim(harness, e) for e in elves]
+            bodies = FirmwareBodies(sims, hang, cfg.hil.slice)
+            for stall in cfg.hil.stalls:
+                bodies.stall(stall.robot, stall.at)
+            arena.bodies = bodies
+            with session_for(cfg.zenoh) as s:
+                return self._loop(s, xbee, bodies, stop)
+        finally:
+            for sim in sims:
+                sim.close()
+            xbee.close()
+
+    def _loop(self, s: zenoh.Session, xbee: SimXBee, bodies: FirmwareBodies, stop: Stop) -> dict[str, Any]:
+        cfg, sc, arena = self.cfg, self.cfg.scenario, self.arena
+        inbox = Inbox()
+        inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
+        inbox.subscribe(s, keys.SENSORS_ALL, SensorReport.KIND)
+        inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
+        inbox.liveliness(s, keys.alive_key(keys.ROLE_GATEWAY, 0), "alive")
+        token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_WORLD, 0))
+        frame_pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.BLOCK)
+        try:
+            self._wait(inbox, lambda: len(self.alive) == self.n and self.gateway_alive, cfg.ready_timeout, stop)
+            deadline = time.monotonic() + cfg.ready_timeout
+            while not stop and time.monotonic() < deadline and not self._link_up(s):
+                self._drain(inbox, 0.1)
+            wall0 = time.monotonic()
+            last_progress = 0.0
+            while not stop and arena.t < sc.time_limit - 1e-9 and not all(t is not None for t in arena.reach_time):
+                self._step(inbox, frame_pub, xbee, bodies, stop)
+                if cfg.progress and time.monotonic() - last_progress > 1.0:
+                    last_progress = time.monotonic()
+                    reached = sum(t is not None for t in arena.reach_time)
+                    sys.stderr.write(f"t={arena.t:7.2f} s  reached {reached}/{self.n}  (hil)\r")
+            wall = time.monotonic() - wall0
+            stats = self._gather(s)
+        finally:
+            token.undeclare()
+        summary = self.summary(wall, stats, bodies)
+        write_run(cfg.out, arena, summary)
+        return summary
+
+    def _step(self, inbox: Inbox, frame_pub: zenoh.Publisher, xbee: SimXBee, bodies: FirmwareBodies,
+              stop: Stop) -> None:
+        arena, wait = self.arena, self.cfg.scenario.lockstep_timeout
+        k = arena.k
+        frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
+        if not self._wait(inbox, functools.partial(self._answered, k), wait, stop):
+            self.count["missed_commands"] += 1
+        if self.gateway_alive and not self._wait(inbox, functools.partial(self._forwarded, k), wait, stop):
+            self.count["frames_missing"] += 1
+        self._faults(xbee, bodies, arena.t)
+        self._on_air(xbee, bodies, arena.t)
+        arena.step({})
+        self._uplink(xbee, bodies, arena.t)
+        if self.gateway_alive and not self._wait(inbox, functools.partial(self._reported, list(self.expected)),
+                                                 wait, stop):
+            self.count["reports_missing"] += 1
+
+    def _answered(self, k: int) -> bool:
+        return all((c := self.latest.get(i)) is not None and c.seq == k for i in self.alive)
+
+    def _reported(self, want: list[int]) -> bool:
+        return all(r >= w for r, w in zip(self.reports, want, strict=True))
+
+    def _link_up(self, s: zenoh.Session) -> bool:
+        for key, payload in fetch(s, keys.stats_key(keys.ROLE_GATEWAY, 0), 0.5):
+            st = self.drops.decode(key, payload, Stats.decode, None)
+            if st is not None and st.figures.get("link_up") == 1.0:
+                return True
+        return False
+
+    def _gather(self, s: zenoh.Session) -> dict[str, Stats]:
+        out: dict[str, Stats] = {}
+        for key, payload in fetch(s, keys.STATS_ALL, 1.0):
+            msg = self.drops.decode(key, payload, Stats.decode, None)
+            if msg is not None:
+                out[msg.process] = msg
+        return out
+
+    # --- the record ------------------------------------------------------------------------
+    def summary(self, wall: float, stats: dict[str, Stats], bodies: FirmwareBodies) -> dict[str, Any]:
+        dropped = {name: st.dropped for name, st in sorted(stats.items())}
+        dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
+        resets = bodies.resets()
+        robots = []
+        for i in range(self.n):
+            st, lg = self.status[i], bodies.log[i]
+            robots.append({
+                "frames_rejected": 0 if st is None else st.bad_checksum + st.bad_length + st.bad_type,
+                "bad_checksum": 0 if st is None else st.bad_checksum,
+                "bad_length": 0 if st is None else st.bad_length,
+                "bad_type": 0 if st is None else st.bad_type,
+                "watchdog_resets": resets[i], "stalls_injected": len(lg.stalls),
+                "reflex_interrupts": lg.pin_changes, "frames_in": lg.frames_in,
+            })
+        gw = stats.get(f"{keys.ROLE_GATEWAY}/0")
+        return self.arena.record(wall, dropped) | {
+            "mode": "hil", "hil": {
+                "radio_mode": self.cfg.hil.mode, "radio": self.radio.counts.figures(self.arena.t),
+                **self.count, "robots": robots, "dropouts": [self._dropout(d, bodies) for d in self.cfg.hil.dropouts],
+                "gateway": {} if gw is None else dict(gw.figures),
+            },
+        }
+
+    def _dropout(self, d: Any, bodies: FirmwareBodies) -> dict[str, Any]:
+        """When the robot's motors stopped after its radio went, and ran again after it came back."""
+        stills = bodies.log[d.robot].stills
+        stop = next((t for t, still in stills if still and t >= d.at), None)
+        back = next((t for t, still in stills if not still and t >= d.at + d.duration), None)
+        return {"robot": d.robot, "at_s": d.at, "for_s": d.duration,
+                "stopped_after_s": None if stop is None else round(stop - d.at, 4),
+                "moving_again_after_s": None if back is None else round(back - d.at - d.duration, 4)}
+
+
+def main(cfg: HilWorldConfig) -> int:
+    summary = HilWorld(cfg).run(Stop().install())
+    return 0 if summary["steps"] > 0 else 1
+
+
+__all__ = ["ROBOTS_NAME", "HilWorld", "HilWorldConfig", "main", "port_path", "relay"]
