@@ -244,7 +244,7 @@ class HilWorld:
             wall0 = time.monotonic()
             last_progress = 0.0
             while not stop and arena.t < sc.time_limit - 1e-9 and not all(t is not None for t in arena.reach_time):
-                self._step(inbox, frame_pub, xbee, bodies, stop)
+                self._step(s, inbox, frame_pub, xbee, bodies, stop)
                 if cfg.progress and time.monotonic() - last_progress > 1.0:
                     last_progress = time.monotonic()
                     reached = sum(t is not None for t in arena.reach_time)
@@ -257,8 +257,8 @@ class HilWorld:
         write_run(cfg.out, arena, summary)
         return summary
 
-    def _step(self, inbox: Inbox, frame_pub: zenoh.Publisher, xbee: SimXBee, bodies: FirmwareBodies,
-              stop: Stop) -> None:
+    def _step(self, session: zenoh.Session, inbox: Inbox, frame_pub: zenoh.Publisher, xbee: SimXBee,
+              bodies: FirmwareBodies, stop: Stop) -> None:
         arena, wait = self.arena, self.cfg.scenario.lockstep_timeout
         k = arena.k
         frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
@@ -269,10 +269,20 @@ class HilWorld:
         self._faults(xbee, bodies, arena.t)
         self._on_air(xbee, bodies, arena.t)
         arena.step({})
+        reported = list(self.reports)
         self._uplink(xbee, bodies, arena.t)
         if self.gateway_alive and not self._wait(inbox, functools.partial(self._reported, list(self.expected)),
                                                  wait, stop):
             self.count["reports_missing"] += 1
+        if any(self.reports[i] > seen for i, seen in enumerate(reported)):
+            self._barrier(session)
+
+    def _barrier(self, session: zenoh.Session) -> None:
+        """A round trip to every agent after new reports, before the next frame. The router may
+        forward a report to us before it has queued it for its agent; our next frame could then
+        overtake it. An agent answers our get on the link the report travels, so by its answer
+        the report is in its inbox (agents read sensors and frames in arrival order)."""
+        fetch(session, keys.stats_key(keys.ROLE_AGENT, "*"), self.cfg.scenario.lockstep_timeout)
 
     def _answered(self, k: int) -> bool:
         return all((c := self.latest.get(i)) is not None and c.seq == k for i in self.alive)
