@@ -22,6 +22,10 @@ from hil import robotsim as rs
 from hil.xbee import Cutter
 
 SLICE: Final = 0.004  # s of simulated time between reads of the motor pins
+# s: a pin change's PCINT1 reflex has run by then. On the chip that takes microseconds; simavr
+# fast-forwards a sleeping core to its next timer event (the firmware's 1 ms tick) and only then
+# sees the pin, so in simulation the reflex starts up to 1 ms after the edge.
+PIN_SETTLE: Final = 0.00105
 REFLEX_MATCH: Final = 0.3  # cm/s, wheels this close to Table 1's action count as the reflex driving
 
 
@@ -63,12 +67,13 @@ class FirmwareBodies:
     def _script(self, i: int, bits: int, t0: float, t1: float) -> tuple[list[str], list[float]]:
         """robotsim commands for robot i over [t0, t1), and each segment's length."""
         lines: list[str] = []
+        cuts = {t0 + j * self.slice for j in range(1, round((t1 - t0) / self.slice))}
         if bits != self._pins[i]:
             lines += rs.sensor_lines(bits)
             if self._pins[i] is not None:
                 self.log[i].pin_changes += 1
             self._pins[i] = bits
-        cuts = {t0 + j * self.slice for j in range(1, round((t1 - t0) / self.slice))}
+            cuts.add(t0 + PIN_SETTLE)  # read the motors again once the reflex interrupt has run
         cuts |= {at for at, _ in self.inbox[i] if t0 < at < t1}
         cuts |= {at for at in self.stall_due[i] if t0 < at < t1}
         edges = [t0, *sorted(c for c in cuts if c < t1 - 1e-9), t1]

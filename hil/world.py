@@ -201,7 +201,9 @@ class HilWorld:
             xbee.to_gateway(self.junk.randbytes(g.serial_bytes))
             self.count["garbage_bytes"] += g.serial_bytes
             for _ in range(g.robot_frames):
-                rf = self.junk.randbytes(self.junk.randrange(1, 20))
+                # Never a command type: a random 7-byte 0x01 payload would be a valid command.
+                kind = self.junk.choice([b for b in range(256) if b not in (pl.PAYLOAD_CMD, pl.PAYLOAD_CMD_PACKED)])
+                rf = bytes([kind]) + self.junk.randbytes(self.junk.randrange(0, 20))
                 for i in range(self.n):
                     bodies.deliver(i, t, to_robot(rf))
                 self.count["garbage_frames"] += 1
@@ -326,6 +328,7 @@ class HilWorld:
             "mode": "hil", "hil": {
                 "radio_mode": self.cfg.hil.mode, "radio": self.radio.counts.figures(self.arena.t),
                 **self.count, "robots": robots, "dropouts": [self._dropout(d, bodies) for d in self.cfg.hil.dropouts],
+                "stalls": [self._stall(st, bodies) for st in self.cfg.hil.stalls],
                 "gateway": {} if gw is None else dict(gw.figures),
             },
         }
@@ -338,6 +341,15 @@ class HilWorld:
         return {"robot": d.robot, "at_s": d.at, "for_s": d.duration,
                 "stopped_after_s": None if stop is None else round(stop - d.at, 4),
                 "moving_again_after_s": None if back is None else round(back - d.at - d.duration, 4)}
+
+
+    def _stall(self, st: Any, bodies: FirmwareBodies) -> dict[str, Any]:
+        """When a hung robot's motors stopped (its watchdog reset it), and ran again."""
+        stills = bodies.log[st.robot].stills
+        stop = next((t for t, still in stills if still and t >= st.at), None)
+        back = next((t for t, still in stills if not still and stop is not None and t > stop), None)
+        return {"robot": st.robot, "at_s": st.at, "stopped_after_s": None if stop is None else round(stop - st.at, 4),
+                "moving_again_after_s": None if back is None else round(back - st.at, 4)}
 
 
 def main(cfg: HilWorldConfig) -> int:
