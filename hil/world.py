@@ -37,7 +37,7 @@ import zenoh
 from agents import keys
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
-from agents.const import READY_TIMEOUT
+from agents.const import READY_TIMEOUT, STATS_PERIOD
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
 from gateway import payload as pl
 from gateway import relay
@@ -300,12 +300,20 @@ class HilWorld:
         return False
 
     def _gather(self, s: zenoh.Session) -> dict[str, Stats]:
-        out: dict[str, Stats] = {}
-        for key, payload in fetch(s, keys.STATS_ALL, 1.0):
-            msg = self.drops.decode(key, payload, Stats.decode, None)
-            if msg is not None:
-                out[msg.process] = msg
-        return out
+        """Everybody's stats; the gateway's once they cover the whole run (it refreshes them every
+        STATS_PERIOD of wall time, and a run can be shorter)."""
+        deadline = time.monotonic() + 3 * STATS_PERIOD
+        while True:
+            out: dict[str, Stats] = {}
+            for key, payload in fetch(s, keys.STATS_ALL, 1.0):
+                msg = self.drops.decode(key, payload, Stats.decode, None)
+                if msg is not None:
+                    out[msg.process] = msg
+            gw = out.get(f"{keys.ROLE_GATEWAY}/0")
+            if not self.gateway_alive or time.monotonic() > deadline or (
+                    gw is not None and gw.figures.get("reports", 0) >= sum(self.expected)):
+                return out
+            time.sleep(0.2)
 
     # --- the record ------------------------------------------------------------------------
     def summary(self, wall: float, stats: dict[str, Stats], bodies: FirmwareBodies) -> dict[str, Any]:

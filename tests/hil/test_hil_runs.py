@@ -1,0 +1,185 @@
+"""Hardware in the loop, whole runs: router, agents, the real gateway process, the world with
+every body's firmware in simavr and the radio model between. Lockstep: every figure below is
+SIMULATED time, whatever the machine's load.
+
+paper-1 and paper-2 run to the end (29.5 s and 46.8 s simulated; ~12 s and ~19 s wall here):
+no shortened limit was needed, because the firmware sleeps between interrupts and simavr skips
+a sleeping core's idle cycles (3x real time with six MCUs on two cores)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from agents import keys
+from agents.messages import Frame
+from swarm.launch import Fleet, swarm_cmd
+from swarm.run import RunConfig, run
+from world.local import run_local
+from world.scenario import load_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
+
+SHORT = """name = "hil-short"
+seed = {seed}
+time_limit = {limit}
+[arena]
+width = 200.0
+height = 150.0
+[robots]
+count = 2
+home = [0.0, 0.0, 50.0, 40.0]
+min_spacing = 12.0
+[[targets]]
+x = {tx}
+y = 110.0
+radius = 25.0
+[controller]
+name = "paper"
+[clock]
+mode = "lockstep"
+"""
+
+
+def short(tmp_path: Path, limit: float = 4.0, seed: int = 1, tx: float = 160.0) -> Path:
+    p = tmp_path / "short.toml"
+    p.write_text(SHORT.format(limit=limit, seed=seed, tx=tx))
+    return p
+
+
+def firmware_clean(s: dict) -> None:
+    h = s["hil"]
+    assert h["missed_commands"] == h["frames_missing"] == h["reports_missing"] == 0, h
+    assert h["radio"]["lost"] == 0 and h["radio"]["delivered"] > 0
+    for r in h["robots"]:
+        assert r["frames_rejected"] == 0 and r["watchdog_resets"] == 0, r
+        assert r["frames_in"] >= s["steps"] - 2  # one command a step (unicast), reached the UART
+    assert s["dropped_total"] == 0
+
+
+@pytest.mark.parametrize("scenario", ["paper-1-one-target.toml", "paper-2-one-target-obstacles.toml"])
+def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path, scenario: str):
+    path = SCENARIOS / scenario
+    s = run(RunConfig(path, tmp_path / "out", hil=True, hil_build=hil_build))
+    assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
+    assert s["collisions"]["robot_obstacle"] == 0 and s["collisions"]["robot_robot"] == 0
+    firmware_clean(s)
+    assert sum(r["reflex_interrupts"] for r in s["hil"]["robots"]) > 0  # Table 1 ran in the firmware
+    assert 0 < s["hil"]["radio"]["air_use"] < 1
+    # Against the pure simulation of the same seed: all reached in both, the time to all reached
+    # within 50 % and the mean reach time within 25 % (seed 1: paper-1 29.5 s vs 40.3 s, mean
+    # 22.4 s vs 22.6 s; paper-2 46.8 s vs 44.6 s, mean 37.5 s vs 32.9 s).
+    # They differ because a command reaches the firmware ~6-9 ms into its step (radio latency,
+    # air time, 23 bytes at 38400 baud), speeds are quantised to mm/s and to duty /255, the
+    # agents see sensors one report later, and the firmware's reflex starts at the pin edge
+    # instead of on the step grid; PSO amplifies those small differences after the first reflex.
+    pure, _ = run_local(load_scenario(path))
+    assert pure["all_reached"]
+    t_hil, t_pure = s["time_to_all_reached_s"], pure["time_to_all_reached_s"]
+    assert abs(t_hil - t_pure) <= 0.5 * t_pure, (t_hil, t_pure)
+    mean = sum(s["reach_time_s"]) / s["robots"], sum(pure["reach_time_s"]) / pure["robots"]
+    assert abs(mean[0] - mean[1]) <= 0.25 * mean[1], mean
+
+
+def test_hil_lockstep_is_reproducible(tmp_path: Path, hil_build: Path):
+    sc = short(tmp_path, limit=3.0, seed=5)
+    a = run(RunConfig(sc, tmp_path / "a", hil=True, hil_build=hil_build))
+    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_build=hil_build))
+    for k in ("path_length_cm", "reflex_steps", "steps", "collisions"):
+        assert a[k] == b[k], k
+    assert a["hil"]["radio"] == b["hil"]["radio"] and a["hil"]["robots"] == b["hil"]["robots"]
+    assert sum(a["path_length_cm"]) > 10  # they drove
+    firmware_clean(a)
+
+
+def test_packed_mode_runs_over_one_broadcast_a_step(tmp_path: Path, hil_build: Path):
+    cfg = tmp_path / "hil.toml"
+    cfg.write_text('[radio]\nmode = "packed"\n')
+    s = run(RunConfig(short(tmp_path, limit=2.0), tmp_path / "out", hil=True, hil_config=cfg, hil_build=hil_build))
+    h = s["hil"]
+    assert h["radio_mode"] == "packed" and h["frames_missing"] == 0
+    reports = h["gateway"]["reports"]
+    assert h["radio"]["frames"] == pytest.approx(s["steps"] + reports, abs=4)  # one broadcast a step + reports
+    assert all(r["frames_in"] >= s["steps"] - 2 for r in h["robots"])  # each robot heard the broadcasts
+    assert sum(s["path_length_cm"]) > 5
+
+
+def test_faults_dropout_stall_garbage(tmp_path: Path, hil_build: Path):
+    cfg = tmp_path / "hil.toml"
+    cfg.write_text("[[dropout]]\nrobot = 0\nat_s = 1.0\nfor_s = 1.0\n"
+                   "[[stall]]\nrobot = 1\nat_s = 2.5\n"
+                   "[[garbage]]\nat_s = 3.5\nbytes = 300\nframes = 6\n")
+    s = run(RunConfig(short(tmp_path, limit=5.0), tmp_path / "out", hil=True, hil_config=cfg, hil_build=hil_build))
+    h = s["hil"]
+    # Radio dropout: the firmware stops the motors within 200 ms, and they run again when it returns.
+    d = h["dropouts"][0]
+    assert d["stopped_after_s"] is not None and d["stopped_after_s"] <= 0.200, d
+    assert d["moving_again_after_s"] is not None and d["moving_again_after_s"] <= 0.1, d
+    assert h["radio"]["dropped_out"] >= 25 + 4  # a second of commands (25 Hz) and reports (5 Hz) not carried
+    # A hung main loop: the watchdog resets the robot (counted), its motors stop, and it drives on.
+    st = h["stalls"][0]
+    assert h["robots"][1]["watchdog_resets"] == 1 and h["robots"][1]["stalls_injected"] == 1
+    assert h["robots"][0]["watchdog_resets"] == 0
+    assert st["stopped_after_s"] is not None and st["stopped_after_s"] <= 0.075, st
+    assert st["moving_again_after_s"] is not None and st["moving_again_after_s"] <= 0.2, st
+    # Garbage: every junk payload was rejected by every firmware (none applied), the gateway
+    # counted the noise on its line and kept going.
+    for r in h["robots"]:
+        assert r["bad_type"] + r["bad_length"] == 6, r
+    gw = h["gateway"]
+    assert gw["garbage_bytes"] + gw["bad_frames"] > 0, gw
+    assert h["reports_missing"] == 0 and s["steps"] == 125
+
+
+def _moving(frames: list[Frame], since: int, robot: int) -> bool:
+    later = [f for f in frames if f.seq >= since]
+    if len(later) < 2:
+        return False
+    a, b = later[0].pose(robot), later[-1].pose(robot)
+    return a is not None and b is not None and abs(a.x - b.x) + abs(a.y - b.y) > 0.5
+
+
+def test_gateway_killed_and_restarted(tmp_path: Path, hil_build: Path, fleet: Fleet, router: str,
+                                      client: zenoh.Session):
+    """Every robot stops while the gateway is gone (firmware timeout), and drives again once it is back."""
+    out = tmp_path / "out"
+    out.mkdir()
+    sc = short(tmp_path, limit=200.0, tx=190.0)
+    from hil.world import ROBOTS_NAME, port_path
+    from hil.xbee import robots_toml
+
+    robots = robots_toml(out / ROBOTS_NAME, [0, 1], "unicast")
+    frames: list[Frame] = []
+    sub = client.declare_subscriber(keys.FRAME, lambda smp: frames.append(Frame.decode(smp.payload.to_bytes())))
+    gateway = swarm_cmd("gateway", "--port", str(port_path(out)), "--robots", str(robots), *client_args(router))
+    try:
+        fleet.start("world", swarm_cmd("world", str(sc), "--out", str(out), "--hil", "--hil-build", str(hil_build),
+                                       *client_args(router)))
+        for i in (0, 1):
+            fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(sc), *client_args(router)))
+        fleet.start("gateway", gateway)
+        try:
+            wait_for(lambda: len(frames) > 50 and _moving(frames, 25, 0), 60, "robots driving")
+            fleet.signal("gateway", signal.SIGKILL)
+            fleet.children["gateway"].proc.wait()
+            killed = frames[-1].seq
+            # Nothing reaches the robots now: the world steps on, and within 200 ms simulated
+            # (5 frames) plus a frame of slack the poses freeze.
+            wait_for(lambda: len(frames) > 0 and frames[-1].seq > killed + 20, 30, "frames after the kill")
+            assert not _moving(frames, killed + 7, 0) and not _moving(frames, killed + 7, 1)
+            fleet.start("gateway", gateway, append=True)
+            back = frames[-1].seq
+            wait_for(lambda: _moving(frames, back + 1, 0) and _moving(frames, back + 1, 1), 60,
+                     "robots driving after the restart")
+        except AssertionError:
+            print(dump_logs(fleet))
+            raise
+    finally:
+        sub.undeclare()
+    died = [c.name for c in fleet.children.values() if c.proc.poll() is not None and c.name != "router"]
+    assert not died, died  # the world and the agents rode it out, and the new gateway runs
