@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from agents import keys
@@ -80,8 +81,15 @@ class HilWorld:
         self.radio = Radio(cfg.hil.radio, sc.seed)
         self.junk = random.Random(sc.seed ^ 0x6A7B)
         self.by_address = {address(i): i for i in range(self.n)}
-        self.tx: queue.SimpleQueue[Transmission] = queue.SimpleQueue()
-        self.held: list[Transmission] = []  # taken off the queue, not yet on the air
+        self.tx: queue.SimpleQueue[tuple[float, Transmission]] = queue.SimpleQueue()  # (wall s, frame)
+        self.held: list[tuple[float, Transmission]] = []  # taken off the queue, not yet on the air
+        # Latencies, s: wall time from our frame through the agents and the gateway process to the
+        # serial line, and from the serial line to the gateway's report on the bus; simulated time
+        # on the air.
+        self.frame_at = 0.0
+        self._done: tuple[int, set[int]] = (-1, set())  # step, robots whose command is on the line
+        self.written_at: list[list[float]] = [[] for _ in range(cfg.scenario.robots)]
+        self.lat: dict[str, list[float]] = {"frame_to_serial": [], "air_down": [], "air_up": [], "serial_to_bus": []}
         self.alive: set[int] = set()
         self.gateway_alive = False
         self.latest: dict[int, WheelCommand] = {}
@@ -114,6 +122,8 @@ class HilWorld:
             rep = self.drops.decode(key, payload, SensorReport.decode, self.cfg.scenario.limits)
             if rep is not None:
                 self.reports[rep.robot] += 1
+                if self.written_at[rep.robot]:
+                    self.lat["serial_to_bus"].append(time.monotonic() - self.written_at[rep.robot].pop(0))
 
     def _wait(self, inbox: Inbox, cond: Any, timeout: float, stop: Stop) -> bool:
         deadline = time.monotonic() + timeout
@@ -140,10 +150,15 @@ class HilWorld:
     def _forwarded(self, k: int) -> bool:
         """Has the gateway put every live agent's command k on the line? Takes frames off the
         queue only up to the one that completes the step: later ones belong to the next."""
-        pending = {i for i in self.alive if (c := self.latest.get(i)) is not None and c.seq == k}
+        if self._done[0] != k:
+            self._done = (k, set())
+        pending = {i for i in self.alive if (c := self.latest.get(i)) is not None and c.seq == k} - self._done[1]
         while True:
-            for tx in self.held:
-                pending -= {i for i in pending if self._carries(tx, i, self.latest[i])}
+            for at, tx in self.held:
+                done = {i for i in pending if self._carries(tx, i, self.latest[i])}
+                self.lat["frame_to_serial"] += [at - self.frame_at for _ in done]
+                self._done[1].update(done)
+                pending -= done
             if not pending:
                 return True
             try:
@@ -153,7 +168,7 @@ class HilWorld:
 
     def _on_air(self, xbee: SimXBee, bodies: FirmwareBodies, t: float) -> None:
         newest: dict[tuple[str, int], Transmission] = {}
-        for tx in self.held:
+        for _, tx in self.held:
             first = tx.rf_data[pl.PACKED_FIRST_OFFSET] if tx.dest == BROADCAST and len(tx.rf_data) > 3 else -1
             k = (tx.dest, first)
             if k in newest:
@@ -169,11 +184,13 @@ class HilWorld:
                 for i, at in enumerate(arrivals):
                     if at is not None:
                         bodies.deliver(i, at, to_robot(tx.rf_data))
+                        self.lat["air_down"].append(at - t)
                 continue
             robot = self.by_address.get(tx.dest)
             at = None if robot is None else self.radio.unicast(t, len(tx.rf_data), self.cfg.hil.link_up(robot, t))
             if robot is not None and at is not None:
                 bodies.deliver(robot, at, to_robot(tx.rf_data))
+                self.lat["air_down"].append(at - t)
             if tx.frame_id:
                 xbee.transmit_status(tx.kind, tx.frame_id, at is not None)
 
@@ -185,7 +202,9 @@ class HilWorld:
             rf = from_robot(frame)
             at = self.radio.unicast(sent, len(rf), self.cfg.hil.link_up(robot, sent))
             if at is not None:
-                self.uplink.append((at + self.radio.serial_time(len(frame) + 3), robot, rf))
+                at += self.radio.serial_time(len(frame) + 3)  # + the RX frame's extra bytes to the host
+                self.uplink.append((at, robot, rf))
+                self.lat["air_up"].append(at - sent)
         self.uplink.sort()
         while self.uplink and self.uplink[0][0] <= t + 1e-9:
             _, robot, rf = self.uplink.pop(0)
@@ -193,6 +212,7 @@ class HilWorld:
                 self.status[robot] = pl.Status.decode(rf)
             xbee.robot_says(address(robot), rf)
             if self.gateway_alive:
+                self.written_at[robot].append(time.monotonic())
                 self.expected[robot] += 1
 
     def _faults(self, xbee: SimXBee, bodies: FirmwareBodies, t: float) -> None:
@@ -215,7 +235,7 @@ class HilWorld:
         elves = [rs.build_robot(cfg.build, i) for i in range(self.n)]
         hang = [rs.symbol(e, rs.HANG_SYMBOL) for e in elves]
         sims: list[rs.RobotSim] = []
-        xbee = SimXBee(port_path(cfg.out), on_transmit=self.tx.put)
+        xbee = SimXBee(port_path(cfg.out), on_transmit=lambda tx: self.tx.put((time.monotonic(), tx)))
         try:
             sims += [rs.RobotSim(harness, e) for e in elves]
             bodies = FirmwareBodies(sims, hang, cfg.hil.slice)
@@ -263,6 +283,7 @@ class HilWorld:
               bodies: FirmwareBodies, stop: Stop) -> None:
         arena, wait = self.arena, self.cfg.scenario.lockstep_timeout
         k = arena.k
+        self.frame_at = time.monotonic()
         frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
         if not self._wait(inbox, functools.partial(self._answered, k), wait, stop):
             self.count["missed_commands"] += 1
@@ -337,6 +358,7 @@ class HilWorld:
                 "radio_mode": self.cfg.hil.mode, "radio": self.radio.counts.figures(self.arena.t),
                 **self.count, "robots": robots, "dropouts": [self._dropout(d, bodies) for d in self.cfg.hil.dropouts],
                 "stalls": [self._stall(st, bodies) for st in self.cfg.hil.stalls],
+                "latency_ms": {k: percentiles(v) for k, v in self.lat.items()},
                 "gateway": {} if gw is None else dict(gw.figures),
             },
         }
@@ -358,6 +380,14 @@ class HilWorld:
         back = next((t for t, still in stills if not still and stop is not None and t > stop), None)
         return {"robot": st.robot, "at_s": st.at, "stopped_after_s": None if stop is None else round(stop - st.at, 4),
                 "moving_again_after_s": None if back is None else round(back - st.at, 4)}
+
+
+def percentiles(xs: list[float]) -> dict[str, float] | None:
+    if not xs:
+        return None
+    a = np.array(xs) * 1000.0
+    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
+            "max": round(float(a.max()), 3), "n": len(xs)}
 
 
 def main(cfg: HilWorldConfig) -> int:
