@@ -191,6 +191,14 @@ class RobotSim:
     def resets(self) -> int:
         return int(self.cmd("resets")[0])
 
+    def cpu_seconds(self) -> float:
+        """CPU time the simulator has used so far (user + system), from /proc."""
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return 0.0
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def run_until(self, cond: Callable[[], bool], limit_us: float, step_us: float = 100.0) -> bool:
         """Advance in steps until cond() holds; False if limit_us of sim time passed first."""
         t_end = self.now_ns + limit_us * 1000

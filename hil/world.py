@@ -341,6 +341,8 @@ class HilWorld:
         dropped = {name: st.dropped for name, st in sorted(stats.items())}
         dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
         resets = bodies.resets()
+        cpu = {"firmware_s": round(sum(sim.cpu_seconds() for sim in bodies.sims), 3),
+               "world_s": round(time.process_time(), 3)}
         robots = []
         for i in range(self.n):
             st, lg = self.status[i], bodies.log[i]
@@ -358,7 +360,7 @@ class HilWorld:
                 "radio_mode": self.cfg.hil.mode, "radio": self.radio.counts.figures(self.arena.t),
                 **self.count, "robots": robots, "dropouts": [self._dropout(d, bodies) for d in self.cfg.hil.dropouts],
                 "stalls": [self._stall(st, bodies) for st in self.cfg.hil.stalls],
-                "latency_ms": {k: percentiles(v) for k, v in self.lat.items()},
+                "latency_ms": {k: percentiles(v) for k, v in self.lat.items()}, "cpu": cpu,
                 "gateway": {} if gw is None else dict(gw.figures),
             },
         }
