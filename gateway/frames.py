@@ -125,10 +125,6 @@ class FrameSplitter:
         return bytes(buf)
 
 
-def checksum_ok(frame: bytes) -> bool:
-    return len(frame) > _HEADER_LEN and (sum(frame[_HEADER_LEN:]) & 0xFF) == 0xFF
-
-
 # --- Building (host -> module) -------------------------------------------------
 def tx_frame(family: str, dest: XBee64BitAddress, rf_data: bytes, frame_id: int) -> bytes:
     """An escaped transmit request carrying `rf_data` to `dest` (BROADCAST_64 for all)."""

@@ -20,6 +20,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import serial
 from digi.xbee.comm_interface import XBeeCommunicationInterface
@@ -33,6 +34,7 @@ from gateway import frames
 log = logging.getLogger(__name__)
 
 READ_TIMEOUT = 0.05  # s, how long a read blocks, so stop() is noticed promptly
+RETRY_NOTICE = 5.0  # s wall between "still cannot open the port" lines while retrying
 
 
 class LinkError(RuntimeError):
@@ -162,17 +164,32 @@ class SerialLink:
             with contextlib.suppress(serial.SerialException, OSError):
                 port.close()
 
+    def _missing(self) -> bool:
+        """A device path (not a pyserial URL) that is not there: unplugged, or a typo."""
+        return "://" not in self.url and not Path(self.url).exists()
+
     def _run(self) -> None:
         last_error = ""
+        failing_since: float | None = None
+        next_notice = 0.0
         while not self._stop.is_set():
             try:
                 port = serial.serial_for_url(self.url, baudrate=self.baud, timeout=READ_TIMEOUT)
             except (serial.SerialException, OSError, ValueError) as exc:
-                if str(exc) != last_error:  # one line per distinct failure, not one per retry
-                    log.warning("cannot open %s: %s; retrying every %.1f s", self.url, exc, self._reconnect)
-                    last_error = str(exc)
+                now = time.monotonic()
+                why = (f"{self.url} does not exist (not plugged in?)" if self._missing()
+                       else f"cannot open {self.url}: {exc}")
+                if failing_since is None:
+                    failing_since = now
+                if why != last_error or now >= next_notice:  # at once, then every RETRY_NOTICE
+                    waited = f" for {now - failing_since:.0f} s" if now > failing_since else ""
+                    log.warning("%s; retrying every %.1f s%s", why, self._reconnect, waited)
+                    last_error, next_notice = why, now + RETRY_NOTICE
                 self._stop.wait(self._reconnect)
                 continue
+            if failing_since is not None:
+                log.info("%s opened after %.1f s", self.url, time.monotonic() - failing_since)
+                failing_since = None
             info = None
             try:
                 if self._use_handshake:

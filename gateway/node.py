@@ -1,15 +1,18 @@
-"""The gateway process: Zenoh keys <-> XBee API frames on one serial port.
+"""The gateway: Zenoh keys <-> XBee API frames on one serial port.
 
 To the robots: every robot's command key (keys.CMD_ALL) -> Relay (staleness,
 unicast or packed) -> transmit requests. From the robots: receive frames ->
 Status payloads -> SensorReport on keys.sensors_key(robot), exactly what the
 simulated world publishes, so an agent cannot tell which one it is talking to.
 
-One thread owns all state: zenoh's callbacks and the serial link's thread only
-put items on the same Inbox queue, in arrival order. Link statistics go out as
-a Stats message on keys.stats_key(ROLE_GATEWAY, 0) (put every stats period,
-and answered as a queryable): frames sent, transmit-status failures, bad
-frames of every kind, and each robot's report age.
+`GatewayNode` is the logic with no I/O (STYLE.md lesson 13): inputs are
+commands `(key, payload, now)`, unescaped frames from the serial line and link
+events; outputs are puts and frames to write. `run` owns Zenoh and the serial
+link: zenoh's callbacks and the link's thread only queue items, one thread
+feeds them to the node in arrival order. Statistics go out as a Stats message
+on keys.stats_key(ROLE_GATEWAY, 0) (put every stats period, and answered as a
+queryable): frames sent, transmit-status failures, bad frames of every kind,
+frames of types the gateway does not use, and each robot's report age.
 """
 
 from __future__ import annotations
@@ -64,6 +67,26 @@ class Counters:
     extra: dict[str, int] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class Write:
+    """One escaped frame for the serial line; robot None is a broadcast."""
+
+    data: bytes
+    robot: int | None
+    frame_id: int
+
+
+@dataclass(frozen=True)
+class LinkFigures:
+    """What the runner's serial link counted, for the stats."""
+
+    up: bool = False
+    connects: int = 0
+    bytes_out: int = 0
+    bytes_in: int = 0
+    split: dict[str, int] = field(default_factory=dict)  # FrameSplitter counts
+
+
 class GatewayNode:
     def __init__(self, cfg: GatewayConfig) -> None:
         self.cfg = cfg
@@ -78,7 +101,6 @@ class GatewayNode:
         self.module: ModuleInfo | None = None
         self.pending: dict[int, tuple[int, float]] = {}  # frame id -> (robot, sent at)
         self._frame_id = 0
-        self.link: SerialLink | None = None
 
     # --- to the robots ---------------------------------------------------------------
     def on_command(self, key: str, payload: bytes, now: float) -> None:
@@ -96,36 +118,50 @@ class GatewayNode:
         self._frame_id = self._frame_id % 255 + 1  # 0 would mean "no transmit status"
         return self._frame_id
 
-    def transmit(self, sends: list[relay.Send], now: float) -> None:
-        assert self.link is not None
-        for s in sends:
+    def due(self, now: float) -> list[Write]:
+        """The frames to write now (the relay decides); report each with `written`."""
+        out = []
+        for s in self.relay.due(now):
             if s.robot is None:
                 # Broadcasts are never acknowledged: a transmit status would only cost serial bytes.
                 fid, dest = frames.NO_STATUS_FRAME_ID, frames.BROADCAST_64
             else:
                 fid, dest = self._next_frame_id(), self.address[s.robot]
-            data = frames.tx_frame(self.family, dest, s.data, fid)
-            if self.link.write(data):
-                self.count.frames_sent += 1
-                if s.robot is not None:
-                    self.pending[fid] = (s.robot, now)
-            else:
-                self.count.frames_unsent += 1
+            out.append(Write(frames.tx_frame(self.family, dest, s.data, fid), s.robot, fid))
+        return out
 
-    def _age_pending(self, now: float) -> None:
+    def written(self, w: Write, ok: bool, now: float) -> None:
+        if not ok:
+            self.count.frames_unsent += 1
+            return
+        self.count.frames_sent += 1
+        if w.robot is not None:
+            self.pending[w.frame_id] = (w.robot, now)
+
+    def next_wake(self, now: float) -> float:
+        return self.relay.next_due(now)
+
+    def age(self, now: float) -> None:
         for fid, (_, at) in list(self.pending.items()):
             if now - at > TX_STATUS_WAIT:
                 del self.pending[fid]
                 self.count.tx_no_status += 1
 
     # --- from the robots ---------------------------------------------------------------
-    def on_frame(self, raw: bytes, now: float) -> SensorReport | None:
+    def on_serial(self, raw: bytes, now: float) -> list[tuple[str, bytes]]:
+        """One checksummed frame from the serial line -> the puts it causes. The one path every
+        frame takes: whatever it cannot use, whatever the exception (digi-xbee raises more than
+        ValueError on odd frames), is counted and dropped; the gateway never stops on a frame."""
         try:
-            msg = frames.parse(raw)
-        except ValueError as exc:
+            report = self._frame(raw, now)
+        except Exception as exc:  # whatever it is: count it, never crash (see the docstring)
             self.count.bad_frame += 1
-            log.debug("bad frame: %s", exc)
-            return None
+            log.debug("bad frame %s: %s: %s", raw.hex(), type(exc).__name__, exc)
+            return []
+        return [] if report is None else [(keys.sensors_key(report.robot), report.encode())]
+
+    def _frame(self, raw: bytes, now: float) -> SensorReport | None:
+        msg = frames.parse(raw)
         if isinstance(msg, frames.TxResult):
             robot, _ = self.pending.pop(msg.frame_id, (None, 0.0))
             if msg.ok:
@@ -169,22 +205,19 @@ class GatewayNode:
         log.info("radio link %s: %s", "up" if up else "down", detail)
 
     # --- statistics ------------------------------------------------------------------
-    def stats(self, now: float) -> Stats:
-        c = self.count
-        split = dict(self.link.splitter.counts) if self.link else {}
+    def stats(self, now: float, link: LinkFigures) -> Stats:
+        c, split = self.count, link.split
         fig: dict[str, float] = {
-            "link_up": float(bool(self.link and self.link.up)),
-            "connects": self.link.connects if self.link else 0,
+            "link_up": float(link.up), "connects": link.connects,
             "frames_sent": c.frames_sent, "frames_unsent": c.frames_unsent,
-            "bytes_sent": self.link.bytes_out if self.link else 0,
-            "bytes_received": self.link.bytes_in if self.link else 0,
+            "bytes_sent": link.bytes_out, "bytes_received": link.bytes_in,
             "tx_ok": c.tx_ok, "tx_failed": c.tx_failed, "tx_no_status": c.tx_no_status,
             "frames_received": split.get("frames", 0), "reports": c.reports,
             "bad_checksum": split.get("bad_checksum", 0), "bad_length": split.get("bad_length", 0),
             "truncated": split.get("truncated", 0), "garbage_bytes": split.get("garbage_bytes", 0),
             "bad_frame": c.bad_frame, "bad_payload": c.bad_payload,
             "unknown_source": c.unknown_source, "id_mismatch": c.id_mismatch,
-            "commands_expired": self.relay.expired,
+            "other_frames": c.other_frames, "commands_expired": self.relay.expired,
         }
         fig["bad_frames"] = sum(fig[k] for k in ("bad_checksum", "bad_length", "truncated", "bad_frame",
                                                   "bad_payload"))
@@ -199,61 +232,67 @@ class GatewayNode:
                 fig[f"robot_timed_out/{rid}"] = float(rl.status.timed_out)
         return Stats(PROCESS, dict(self.drops.counts), {k: float(v) for k, v in fig.items()})
 
-    # --- the loop ----------------------------------------------------------------------
-    def run(self, stop: Stop) -> int:
-        cfg = self.cfg
-        with session_for(cfg.zenoh) as s:
-            inbox = Inbox()
-            inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
-            stats_q = s.declare_queryable(keys.stats_key(keys.ROLE_GATEWAY, 0),
-                                          lambda q: q.reply(keys.stats_key(keys.ROLE_GATEWAY, 0), self._last_stats))
-            self._last_stats = self.stats(time.monotonic()).encode()
-            stats_pub = s.declare_publisher(keys.stats_key(keys.ROLE_GATEWAY, 0))
-            sensor_pubs = {rid: s.declare_publisher(keys.sensors_key(rid),
-                                                    congestion_control=zenoh.CongestionControl.BLOCK)
-                           for rid in cfg.ids}
 
-            def frame_in(raw: bytes) -> None:
-                with contextlib.suppress(queue.Full):
-                    inbox.queue.put_nowait(("", raw, RADIO))
+# --- the runner: Zenoh and the serial link around the node -------------------------------
+def _figures(link: SerialLink) -> LinkFigures:
+    return LinkFigures(link.up, link.connects, link.bytes_out, link.bytes_in, dict(link.splitter.counts))
 
-            def state_in(up: bool, detail: str, info: ModuleInfo | None) -> None:
-                self.on_link(up, detail, info)  # a plain assignment or two: safe from the link thread
-                with contextlib.suppress(queue.Full):
-                    inbox.queue.put_nowait((detail, b"1" if up else b"0", LINK))
 
-            self.link = SerialLink(cfg.port, cfg.baud, frame_in, state_in, cfg.handshake,
-                                   cfg.reconnect_period, cfg.handshake_timeout)
-            token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_GATEWAY, 0))
-            self.link.start()
-            try:
-                next_stats = time.monotonic()
-                while not stop:
-                    now = time.monotonic()
-                    item = inbox.get(max(0.0, min(self.relay.next_due(now), next_stats - now)))
-                    now = time.monotonic()
-                    if item is not None:
-                        key, data, kind = item
-                        if kind == RADIO:
-                            report = self.on_frame(data, now)
-                            if report is not None:
-                                sensor_pubs[report.robot].put(report.encode())
-                        elif kind == WheelCommand.KIND:
-                            self.on_command(key, data, now)
-                    self.transmit(self.relay.due(now), now)
-                    if now >= next_stats:
-                        self._age_pending(now)
-                        self._last_stats = self.stats(now).encode()
-                        stats_pub.put(self._last_stats)
-                        next_stats = now + cfg.stats_period
-            finally:
-                self.link.stop()
-                token.undeclare()
-                stats_q.undeclare()
-        return 0
+def run(cfg: GatewayConfig, stop: Stop) -> int:
+    node = GatewayNode(cfg)
+    events: queue.SimpleQueue[tuple[bool, str, ModuleInfo | None]] = queue.SimpleQueue()
+    with session_for(cfg.zenoh) as s:
+        inbox = Inbox()
+        inbox.subscribe(s, keys.CMD_ALL, WheelCommand.KIND)
+        stats_key = keys.stats_key(keys.ROLE_GATEWAY, 0)
+        last_stats = [node.stats(time.monotonic(), LinkFigures()).encode()]  # replaced whole: no lock
+        stats_q = s.declare_queryable(stats_key, lambda q: q.reply(stats_key, last_stats[0]))
+        stats_pub = s.declare_publisher(stats_key)
+        pubs = {keys.sensors_key(rid): s.declare_publisher(keys.sensors_key(rid),
+                                                            congestion_control=zenoh.CongestionControl.BLOCK)
+                for rid in cfg.ids}
 
-    _last_stats: bytes = b""
+        def frame_in(raw: bytes) -> None:
+            with contextlib.suppress(queue.Full):
+                inbox.queue.put_nowait(("", raw, RADIO))
+
+        def state_in(up: bool, detail: str, info: ModuleInfo | None) -> None:
+            events.put((up, detail, info))
+            with contextlib.suppress(queue.Full):
+                inbox.queue.put_nowait(("", b"", LINK))  # wakes the loop
+
+        link = SerialLink(cfg.port, cfg.baud, frame_in, state_in, cfg.handshake, cfg.reconnect_period,
+                          cfg.handshake_timeout)
+        token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_GATEWAY, 0))
+        link.start()
+        try:
+            next_stats = time.monotonic()
+            while not stop:
+                now = time.monotonic()
+                item = inbox.get(max(0.0, min(node.next_wake(now), next_stats - now)))
+                now = time.monotonic()
+                while not events.empty():
+                    node.on_link(*events.get())
+                if item is not None:
+                    key, data, kind = item
+                    if kind == RADIO:
+                        for k, payload in node.on_serial(data, now):
+                            pubs[k].put(payload)
+                    elif kind == WheelCommand.KIND:
+                        node.on_command(key, data, now)
+                for w in node.due(now):
+                    node.written(w, link.write(w.data), now)
+                if now >= next_stats:
+                    node.age(now)
+                    last_stats[0] = node.stats(now, _figures(link)).encode()
+                    stats_pub.put(last_stats[0])
+                    next_stats = now + cfg.stats_period
+        finally:
+            link.stop()
+            token.undeclare()
+            stats_q.undeclare()
+    return 0
 
 
 def main(cfg: GatewayConfig) -> int:
-    return GatewayNode(cfg).run(Stop().install())
+    return run(cfg, Stop().install())

@@ -74,7 +74,7 @@ def test_random_corruption_never_yields_a_bad_frame():
         stream += f + rng.randbytes(rng.randrange(3))
     sp = frames.FrameSplitter()
     for f in sp.feed(bytes(stream)):
-        assert frames.checksum_ok(f)
+        assert sum(f[3:]) & 0xFF == 0xFF  # checksum over frame data + checksum byte
         frames.parse(f)  # digi-xbee accepts every frame that passes
     assert sp.counts["frames"] >= 100
 

@@ -101,3 +101,35 @@ def test_survives_unplug_and_replug(tmp_path: Path, fleet: Fleet, router: str, c
     except AssertionError:
         print(dump_logs(fleet))
         raise
+
+
+def test_missing_port_is_named_at_start_and_retried_visibly(tmp_path: Path, fleet: Fleet, router: str,
+                                                             client: zenoh.Session, seen: Seen):
+    """`swarm gateway --port /dev/does-not-exist`: says so at once, keeps saying so, and a plug works."""
+    port = tmp_path / "does-not-exist"
+    start_gateway(fleet, router, str(port), robots_toml(tmp_path / "r.toml", [0], "unicast"))
+    log = fleet.log_dir / "gateway.log" if fleet.log_dir else None
+    assert log is not None
+
+    def lines() -> list[str]:
+        return [ln for ln in log.read_text(errors="replace").splitlines() if "does not exist" in ln]
+
+    try:
+        wait_for(lines, T, "the missing port named")
+        assert "retrying every 0.5 s" in lines()[0]
+        wait_for(lambda: len(lines()) >= 2, T, "a second notice while it keeps retrying")
+        assert " for " in lines()[1]  # how long it has been trying
+        sim = SimXBee(port)  # plugged in
+        try:
+            wait_for(lambda: seen.figure("link_up") == 1.0, T, "the link up once the port exists")
+            # A well-formed receive frame with no RF data (digi-xbee: rf_data None) is counted, not fatal.
+            sim.to_gateway(bytes.fromhex("7e000b80") + bytes.fromhex(address(0)) + bytes([40, 0])
+                           + bytes([0xFF - ((0x80 + sum(bytes.fromhex(address(0))) + 40) & 0xFF)]))
+            wait_for(lambda: (seen.figure("bad_frames") or 0) >= 1 or (seen.figure("bad_payload") or 0) >= 1, T,
+                     "the empty receive frame counted")
+            assert fleet.children["gateway"].proc.poll() is None
+        finally:
+            sim.close()
+    except AssertionError:
+        print(dump_logs(fleet))
+        raise
