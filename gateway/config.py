@@ -38,7 +38,7 @@ class GatewayConfig:
     family: str = frames.FAMILY_802154
     handshake: bool = True  # open the module with XBeeDevice (AT queries) on each connect
     period: float = const.SAMPLE_TIME  # s
-    max_age: float = relay.FORWARD_FOR  # s
+    max_age: float = const.COMMAND_TIMEOUT  # s
     stats_period: float = const.STATS_PERIOD  # s
     reconnect_period: float = RECONNECT_PERIOD  # s
     handshake_timeout: float = HANDSHAKE_TIMEOUT  # s

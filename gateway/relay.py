@@ -1,14 +1,9 @@
 """What goes out on the radio and when, and what comes back means. Pure: time is an argument.
 
 Staleness rule: a command is forwarded only while it is at most `max_age`
-(FORWARD_FOR, one period: sent at once and repeated once) old, counted from
-when the gateway received it; the firmware then holds it for its own 200 ms
-timeout. So a robot whose agent goes silent stops 200 ms plus at most one
-period after that agent's last command, as the simulated body does in real
-time (a command applies while at most 200 ms old, on the next 40 ms tick);
-forwarding for 200 ms, as before, let a silent agent's robot run for 400 ms.
-An explicit stop would not do: a fresh command, even (0, 0), arms the
-firmware's Table 1 reflex, which would then drive a robot whose host is gone.
+(COMMAND_TIMEOUT, 200 ms) old, counted from when the gateway received it; the
+firmware then holds it for its own 200 ms timeout, so a robot whose agent goes
+silent stops at most 2 x 200 ms after that agent's last command.
 
 Unicast mode sends a new command at once and repeats the latest fresh one every
 `period` (40 ms) so that one lost frame does not stop a robot. Packed mode
@@ -35,7 +30,6 @@ UNICAST: Final = "unicast"
 PACKED: Final = "packed"
 MODES: Final = (UNICAST, PACKED)
 SEQ_HISTORY: Final = 64  # payload seqs remembered per robot: > 200 ms of sends at any rate here
-FORWARD_FOR: Final = const.SAMPLE_TIME  # s, how long a command is forwarded (max_age default)
 _EPS: Final = 1e-6  # s, so a wake-up at exactly the due time counts as due
 
 
@@ -47,9 +41,9 @@ class Send:
     data: bytes
 
 
-def fresh(received: float, now: float, max_age: float = FORWARD_FOR) -> bool:
+def fresh(received: float, now: float, max_age: float = const.COMMAND_TIMEOUT) -> bool:
     """The staleness rule: may a command received at `received` still be forwarded at `now`?"""
-    return now - received <= max_age + _EPS  # exactly at the limit (float steps) is still fresh
+    return now - received <= max_age
 
 
 def unwrap_seq(low16: int, reference: int) -> int:
@@ -86,7 +80,7 @@ class Relay:
     robots: tuple[int, ...]
     mode: str = PACKED
     period: float = const.SAMPLE_TIME  # s
-    max_age: float = FORWARD_FOR  # s
+    max_age: float = const.COMMAND_TIMEOUT  # s
     latest: dict[int, _Latest] = field(default_factory=dict)
     expired: int = 0  # commands that aged out unsent or un-superseded: never forwarded again
     _history: dict[int, OrderedDict[int, int]] = field(default_factory=dict)

@@ -20,8 +20,7 @@ def cmd(robot: int, seq: int, left: float = 1.0, right: float = -1.0) -> WheelCo
 
 
 def test_staleness_rule():
-    assert relay.fresh(1.0, 1.04) and not relay.fresh(1.0, 1.0401)  # one period: sent, repeated once
-    assert relay.Relay((0,)).max_age == relay.FORWARD_FOR == P
+    assert relay.fresh(1.0, 1.2) and not relay.fresh(1.0, 1.2001)
 
 
 def test_unicast_sends_at_once_repeats_each_period_and_expires():
