@@ -2,9 +2,10 @@
 
 This module is the single source of truth for the bytes inside XBee frames.
 The firmware's `firmware/protocol.h` is generated from it
-(`python -m gateway.payload --header > firmware/protocol.h`) and a test checks
+(`python -m gateway.header > firmware/protocol.h`, gateway/header.py) and a test checks
 that the committed header still equals the generator output, so the two sides
-cannot drift. Pure: no I/O beyond the command-line generator.
+cannot drift. Pure, no I/O. Every public integer constant below goes into the header, with
+the comment on its line: adding one here is all it takes.
 
 Payloads (all integers little endian, speeds in mm/s, positive = forward)::
 
@@ -34,9 +35,7 @@ Payloads (all integers little endian, speeds in mm/s, positive = forward)::
 
 from __future__ import annotations
 
-import argparse
 import struct
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
@@ -44,10 +43,10 @@ from typing import Final
 from agents import const
 
 # --- XBee API frame constants (API mode 2, escaped) --------------------------
-FRAME_START: Final = 0x7E
-FRAME_ESCAPE: Final = 0x7D
-FRAME_XON: Final = 0x11
-FRAME_XOFF: Final = 0x13
+FRAME_START: Final = 0x7E  # API frame delimiter
+FRAME_ESCAPE: Final = 0x7D  # API mode 2: next byte is XORed with FRAME_ESCAPE_XOR
+FRAME_XON: Final = 0x11  # escaped in API mode 2
+FRAME_XOFF: Final = 0x13  # escaped in API mode 2
 FRAME_ESCAPE_XOR: Final = 0x20
 
 FRAME_TX_REQUEST: Final = 0x10  # robot -> coordinator (ZigBee / DigiMesh / 802.15.4 2.4)
@@ -58,7 +57,7 @@ FRAME_RX_16: Final = 0x81  # 802.15.4 legacy RX, 16-bit source address
 # Offset of the RF data inside the (unescaped) frame data, which starts with the type byte:
 # 0x90: type, src64 (8), src16 (2), options -> 12; 0x80: type, src64, rssi, options -> 11;
 # 0x81: type, src16, rssi, options -> 5.
-RX_PACKET_DATA_OFFSET: Final = 12
+RX_PACKET_DATA_OFFSET: Final = 12  # RF data offset in frame data
 RX_64_DATA_OFFSET: Final = 11
 RX_16_DATA_OFFSET: Final = 5
 # 0x10: type, frame id, dest64 (8), dest16 (2), radius, options -> 14.
@@ -67,7 +66,7 @@ TX_DEST16_UNKNOWN: Final = 0xFFFE  # with dest64 = 0: "the coordinator"
 
 MAX_RF_PAYLOAD: Final = 100  # bytes, 802.15.4 upper bound (PLATFORM.md: 94-100)
 # The firmware buffers at most this much frame data; longer frames are "wrong length".
-FRAME_MAX_DATA: Final = RX_PACKET_DATA_OFFSET + MAX_RF_PAYLOAD
+FRAME_MAX_DATA: Final = RX_PACKET_DATA_OFFSET + MAX_RF_PAYLOAD  # bytes of frame data buffered
 
 # --- Payload types -----------------------------------------------------------
 PAYLOAD_CMD: Final = 0x01
@@ -75,38 +74,41 @@ PAYLOAD_CMD_PACKED: Final = 0x02
 PAYLOAD_STATUS: Final = 0x81
 
 CMD_LEN: Final = 7
-CMD_SEQ_OFFSET: Final = 1
-CMD_LEFT_OFFSET: Final = 3
-CMD_RIGHT_OFFSET: Final = 5
+CMD_SEQ_OFFSET: Final = 1  # u16 LE
+CMD_LEFT_OFFSET: Final = 3  # i16 LE, mm/s
+CMD_RIGHT_OFFSET: Final = 5  # i16 LE, mm/s
 
 PACKED_HEADER_LEN: Final = 5
-PACKED_SEQ_OFFSET: Final = 1
-PACKED_FIRST_OFFSET: Final = 3
-PACKED_COUNT_OFFSET: Final = 4
-PACKED_SLOT_LEN: Final = 2
+PACKED_SEQ_OFFSET: Final = 1  # u16 LE
+PACKED_FIRST_OFFSET: Final = 3  # u8 robot id of slot 0
+PACKED_COUNT_OFFSET: Final = 4  # u8 number of slots
+PACKED_SLOT_LEN: Final = 2  # left i8, right i8, mm/s
 PACKED_MAX_ROBOTS: Final = (MAX_RF_PAYLOAD - PACKED_HEADER_LEN) // PACKED_SLOT_LEN
 
 STATUS_LEN: Final = 12
 STATUS_ID_OFFSET: Final = 1
 STATUS_SENSORS_OFFSET: Final = 2
 STATUS_FLAGS_OFFSET: Final = 3
-STATUS_SEQ_OFFSET: Final = 4
-STATUS_BAD_CHECKSUM_OFFSET: Final = 6
-STATUS_BAD_LENGTH_OFFSET: Final = 8
-STATUS_BAD_TYPE_OFFSET: Final = 10
+STATUS_SEQ_OFFSET: Final = 4  # u16 LE
+STATUS_BAD_CHECKSUM_OFFSET: Final = 6  # u16 LE
+STATUS_BAD_LENGTH_OFFSET: Final = 8  # u16 LE
+STATUS_BAD_TYPE_OFFSET: Final = 10  # u16 LE
 
 STATUS_FLAG_REFLEX: Final = 0x01
 STATUS_FLAG_TIMEOUT: Final = 0x02
 STATUS_FLAG_WATCHDOG_RESET: Final = 0x04
 
-SENSOR_MASK: Final = const.SENSOR_LEFT | const.SENSOR_FRONT | const.SENSOR_RIGHT
+SENSOR_LEFT: Final = const.SENSOR_LEFT  # sensor bit
+SENSOR_FRONT: Final = const.SENSOR_FRONT  # sensor bit
+SENSOR_RIGHT: Final = const.SENSOR_RIGHT  # sensor bit
+SENSOR_MASK: Final = SENSOR_LEFT | SENSOR_FRONT | SENSOR_RIGHT
 
 # --- Units -------------------------------------------------------------------
 SPEED_UNIT: Final = 0.1  # cm/s per payload speed unit (payload speeds are mm/s)
-V_MAX_MM_S: Final = round(const.V_MAX / SPEED_UNIT)  # mm/s, full duty
+V_MAX_MM_S: Final = round(const.V_MAX / SPEED_UNIT)  # mm/s at full duty
 PWM_MAX: Final = 255  # duty at V_MAX_MM_S
-COMMAND_TIMEOUT_MS: Final = round(const.COMMAND_TIMEOUT * 1000)  # ms
-STATUS_PERIOD_MS: Final = round(const.STATUS_PERIOD * 1000)  # ms
+COMMAND_TIMEOUT_MS: Final = round(const.COMMAND_TIMEOUT * 1000)  # ms without a valid command -> stop
+STATUS_PERIOD_MS: Final = round(const.STATUS_PERIOD * 1000)  # ms between unsolicited status reports
 
 _CMD = struct.Struct("<BHhh")
 _PACKED_HEADER = struct.Struct("<BHBB")
@@ -290,99 +292,3 @@ def reflex_table_mm_s() -> list[tuple[int, int]]:
         left, right = const.REFLEX_ACTIONS[const.REFLEX_TABLE[bits]]
         rows.append((speed_to_mm_s(left), speed_to_mm_s(right)))
     return rows
-
-
-_HEX_PREFIXES: Final = ("FRAME_", "PAYLOAD_", "TX_DEST", "STATUS_FLAG", "SENSOR_")
-
-
-def generate_header() -> str:
-    """The C header with every protocol constant, for firmware/protocol.h."""
-    defs: list[tuple[str, int, str]] = [
-        ("FRAME_START", FRAME_START, "API frame delimiter"),
-        ("FRAME_ESCAPE", FRAME_ESCAPE, "API mode 2: next byte is XORed with FRAME_ESCAPE_XOR"),
-        ("FRAME_XON", FRAME_XON, "escaped in API mode 2"),
-        ("FRAME_XOFF", FRAME_XOFF, "escaped in API mode 2"),
-        ("FRAME_ESCAPE_XOR", FRAME_ESCAPE_XOR, ""),
-        ("FRAME_TX_REQUEST", FRAME_TX_REQUEST, "frame type: Transmit Request"),
-        ("FRAME_RX_PACKET", FRAME_RX_PACKET, "frame type: Receive Packet"),
-        ("FRAME_RX_64", FRAME_RX_64, "frame type: 802.15.4 RX, 64-bit source"),
-        ("FRAME_RX_16", FRAME_RX_16, "frame type: 802.15.4 RX, 16-bit source"),
-        ("RX_PACKET_DATA_OFFSET", RX_PACKET_DATA_OFFSET, "RF data offset in frame data"),
-        ("RX_64_DATA_OFFSET", RX_64_DATA_OFFSET, ""),
-        ("RX_16_DATA_OFFSET", RX_16_DATA_OFFSET, ""),
-        ("TX_REQUEST_DATA_OFFSET", TX_REQUEST_DATA_OFFSET, ""),
-        ("TX_DEST16_UNKNOWN", TX_DEST16_UNKNOWN, "with dest64 0 = coordinator"),
-        ("MAX_RF_PAYLOAD", MAX_RF_PAYLOAD, "bytes"),
-        ("FRAME_MAX_DATA", FRAME_MAX_DATA, "bytes of frame data buffered; longer = bad length"),
-        ("PAYLOAD_CMD", PAYLOAD_CMD, ""),
-        ("PAYLOAD_CMD_PACKED", PAYLOAD_CMD_PACKED, ""),
-        ("PAYLOAD_STATUS", PAYLOAD_STATUS, ""),
-        ("CMD_LEN", CMD_LEN, ""),
-        ("CMD_SEQ_OFFSET", CMD_SEQ_OFFSET, "u16 LE"),
-        ("CMD_LEFT_OFFSET", CMD_LEFT_OFFSET, "i16 LE, mm/s"),
-        ("CMD_RIGHT_OFFSET", CMD_RIGHT_OFFSET, "i16 LE, mm/s"),
-        ("PACKED_HEADER_LEN", PACKED_HEADER_LEN, ""),
-        ("PACKED_SEQ_OFFSET", PACKED_SEQ_OFFSET, "u16 LE"),
-        ("PACKED_FIRST_OFFSET", PACKED_FIRST_OFFSET, "u8 robot id of slot 0"),
-        ("PACKED_COUNT_OFFSET", PACKED_COUNT_OFFSET, "u8 number of slots"),
-        ("PACKED_SLOT_LEN", PACKED_SLOT_LEN, "left i8, right i8, mm/s"),
-        ("PACKED_MAX_ROBOTS", PACKED_MAX_ROBOTS, ""),
-        ("STATUS_LEN", STATUS_LEN, ""),
-        ("STATUS_ID_OFFSET", STATUS_ID_OFFSET, ""),
-        ("STATUS_SENSORS_OFFSET", STATUS_SENSORS_OFFSET, ""),
-        ("STATUS_FLAGS_OFFSET", STATUS_FLAGS_OFFSET, ""),
-        ("STATUS_SEQ_OFFSET", STATUS_SEQ_OFFSET, "u16 LE"),
-        ("STATUS_BAD_CHECKSUM_OFFSET", STATUS_BAD_CHECKSUM_OFFSET, "u16 LE"),
-        ("STATUS_BAD_LENGTH_OFFSET", STATUS_BAD_LENGTH_OFFSET, "u16 LE"),
-        ("STATUS_BAD_TYPE_OFFSET", STATUS_BAD_TYPE_OFFSET, "u16 LE"),
-        ("STATUS_FLAG_REFLEX", STATUS_FLAG_REFLEX, ""),
-        ("STATUS_FLAG_TIMEOUT", STATUS_FLAG_TIMEOUT, ""),
-        ("STATUS_FLAG_WATCHDOG_RESET", STATUS_FLAG_WATCHDOG_RESET, ""),
-        ("SENSOR_LEFT", const.SENSOR_LEFT, "sensor bit"),
-        ("SENSOR_FRONT", const.SENSOR_FRONT, "sensor bit"),
-        ("SENSOR_RIGHT", const.SENSOR_RIGHT, "sensor bit"),
-        ("SENSOR_MASK", SENSOR_MASK, ""),
-        ("V_MAX_MM_S", V_MAX_MM_S, "mm/s at full duty"),
-        ("PWM_MAX", PWM_MAX, "duty at V_MAX_MM_S"),
-        ("COMMAND_TIMEOUT_MS", COMMAND_TIMEOUT_MS, "ms without a valid command -> stop"),
-        ("STATUS_PERIOD_MS", STATUS_PERIOD_MS, "ms between unsolicited status reports"),
-    ]
-    lines = [
-        "/* GENERATED by `python -m gateway.payload --header`; do not edit.",
-        " * Source of truth: gateway/payload.py and agents/const.py. */",
-        "#ifndef PROTOCOL_H",
-        "#define PROTOCOL_H",
-        "",
-    ]
-    for name, value, comment in defs:
-        # Byte values read best in hex, sizes and times in decimal.
-        as_hex = name.startswith(_HEX_PREFIXES) and not name.endswith(("_LEN", "_OFFSET", "_DATA"))
-        text = f"#define PROTO_{name} 0x{value:02X}" if as_hex else f"#define PROTO_{name} {value}"
-        lines.append(f"{text:<48}/* {comment} */" if comment else text)
-    lines += [
-        "",
-        "/* Paper Table 1, indexed by sensor bits (bit 2 left, bit 1 front, bit 0 right):",
-        " * {left, right} wheel speed in mm/s. Index 0 (all clear) is unused: the host's",
-        " * command applies. */",
-        "#define PROTO_REFLEX_TABLE_INIT { \\",
-    ]
-    for bits, (left, right) in enumerate(reflex_table_mm_s()):
-        action = const.REFLEX_TABLE.get(bits, "host command")
-        lines.append(f"    {{{left:4d}, {right:4d}}}, /* {bits:03b} {action} */ \\")
-    lines += ["}", "", "#endif /* PROTOCOL_H */", ""]
-    return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m gateway.payload", description=__doc__.splitlines()[0])
-    parser.add_argument("--header", action="store_true", help="print the C header for firmware/protocol.h")
-    args = parser.parse_args(argv)
-    if not args.header:
-        parser.print_help()
-        return 2
-    sys.stdout.write(generate_header())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from agents import const
+from gateway import header
 from gateway import payload as pl
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,9 +128,18 @@ def test_reflex_table_matches_const():
 
 def test_committed_header_matches_generator():
     committed = (ROOT / "firmware" / "protocol.h").read_text()
-    assert committed == pl.generate_header(), (
-        "firmware/protocol.h is stale: run `python -m gateway.payload --header > firmware/protocol.h`"
+    assert committed == header.generate_header(), (
+        "firmware/protocol.h is stale: run `python -m gateway.header > firmware/protocol.h`"
     )
-    out = subprocess.run([sys.executable, "-m", "gateway.payload", "--header"], cwd=ROOT,
+    out = subprocess.run([sys.executable, "-m", "gateway.header"], cwd=ROOT,
                          capture_output=True, text=True, check=True).stdout
     assert out == committed
+
+
+def test_header_constants_are_every_public_integer_of_the_payload_module():
+    got = [name for name, _, _ in header.constants()]
+    want = {k for k, v in vars(pl).items()
+            if k.isupper() and not k.startswith("_") and isinstance(v, int) and not isinstance(v, bool)}
+    assert set(got) == want and len(got) == len(want)
+    assert got[0] == "FRAME_START" and "SENSOR_FRONT" in got and "SPEED_UNIT" not in got  # a float
+    assert dict((n, c) for n, _, c in header.constants())["CMD_SEQ_OFFSET"] == "u16 LE"  # its line's comment
