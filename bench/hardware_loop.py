@@ -31,7 +31,7 @@ from gateway import payload as pl
 from hil import robotsim as rs
 from hil.bodies import FirmwareBodies
 from hil.radio import Radio, RadioConfig
-from hil.world import percentiles
+from hil.record import percentiles
 from hil.xbee import from_robot, to_robot
 from swarm.run import RunConfig, run
 

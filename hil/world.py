@@ -7,16 +7,11 @@ gateway` process, the simulated coordinator on a pty (hil/xbee.py) and the
 radio model (hil/radio.py), and its status frames go back the same way for the
 gateway to publish on `swarm/sensors/<i>`.
 
-Lockstep, step k at simulated time t_k:
- 1. publish frame k; wait for each live agent's command k (on the bus, like the
-    plain world) and for the gateway to have put it on the serial line;
- 2. per address, the newest frame the gateway wrote meanwhile goes on the air
-    at t_k (older ones were superseded within one frozen instant: counted);
- 3. the firmware runs [t_k, t_k + H] with its frames fed at their arrival times;
- 4. status frames that have arrived by t_k + H are written to the gateway, and
-    the world waits until it has published each one before frame k + 1.
-Simulated time never depends on the wall clock, so a seed gives one run (unicast;
-see docs/hil.md for packed mode's broadcast seq).
+Lockstep, step k: publish frame k; wait for every live agent's command k and
+for the gateway to have written it; put the newest frame per address on the
+air at t_k; run the firmware for H; write the status frames that have arrived
+to the gateway and wait until it has published them (docs/hil.md has the
+why of each). Simulated time never depends on the wall clock.
 """
 
 from __future__ import annotations
@@ -32,7 +27,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import zenoh
 
 from agents import keys
@@ -41,7 +35,7 @@ from agents.config import ZenohConfig
 from agents.const import READY_TIMEOUT, STATS_PERIOD
 from agents.messages import Frame, SensorReport, Stats, WheelCommand
 from gateway import payload as pl
-from gateway import relay
+from hil import record
 from hil import robotsim as rs
 from hil.bodies import FirmwareBodies
 from hil.config import HilConfig
@@ -340,56 +334,10 @@ class HilWorld:
     def summary(self, wall: float, stats: dict[str, Stats], bodies: FirmwareBodies) -> dict[str, Any]:
         dropped = {name: st.dropped for name, st in sorted(stats.items())}
         dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
-        resets = bodies.resets()
-        cpu = {"firmware_s": round(sum(sim.cpu_seconds() for sim in bodies.sims), 3),
-               "world_s": round(time.process_time(), 3)}
-        robots = []
-        for i in range(self.n):
-            st, lg = self.status[i], bodies.log[i]
-            robots.append({
-                "frames_rejected": 0 if st is None else st.bad_checksum + st.bad_length + st.bad_type,
-                "bad_checksum": 0 if st is None else st.bad_checksum,
-                "bad_length": 0 if st is None else st.bad_length,
-                "bad_type": 0 if st is None else st.bad_type,
-                "watchdog_resets": resets[i], "stalls_injected": len(lg.stalls),
-                "reflex_interrupts": lg.pin_changes, "frames_in": lg.frames_in,
-            })
         gw = stats.get(f"{keys.ROLE_GATEWAY}/0")
-        return self.arena.record(wall, dropped) | {
-            "mode": "hil", "hil": {
-                "radio_mode": self.cfg.hil.mode, "radio": self.radio.counts.figures(self.arena.t),
-                **self.count, "robots": robots, "dropouts": [self._dropout(d, bodies) for d in self.cfg.hil.dropouts],
-                "stalls": [self._stall(st, bodies) for st in self.cfg.hil.stalls],
-                "latency_ms": {k: percentiles(v) for k, v in self.lat.items()}, "cpu": cpu,
-                "gateway": {} if gw is None else dict(gw.figures),
-            },
-        }
-
-    def _dropout(self, d: Any, bodies: FirmwareBodies) -> dict[str, Any]:
-        """When the robot's motors stopped after its radio went, and ran again after it came back."""
-        stills = bodies.log[d.robot].stills
-        stop = next((t for t, still in stills if still and t >= d.at), None)
-        back = next((t for t, still in stills if not still and t >= d.at + d.duration), None)
-        return {"robot": d.robot, "at_s": d.at, "for_s": d.duration,
-                "stopped_after_s": None if stop is None else round(stop - d.at, 4),
-                "moving_again_after_s": None if back is None else round(back - d.at - d.duration, 4)}
-
-
-    def _stall(self, st: Any, bodies: FirmwareBodies) -> dict[str, Any]:
-        """When a hung robot's motors stopped (its watchdog reset it), and ran again."""
-        stills = bodies.log[st.robot].stills
-        stop = next((t for t, still in stills if still and t >= st.at), None)
-        back = next((t for t, still in stills if not still and stop is not None and t > stop), None)
-        return {"robot": st.robot, "at_s": st.at, "stopped_after_s": None if stop is None else round(stop - st.at, 4),
-                "moving_again_after_s": None if back is None else round(back - st.at, 4)}
-
-
-def percentiles(xs: list[float]) -> dict[str, float] | None:
-    if not xs:
-        return None
-    a = np.array(xs) * 1000.0
-    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
-            "max": round(float(a.max()), 3), "n": len(xs)}
+        figures = record.hil(self.cfg.hil, bodies, self.status, self.radio.counts.figures(self.arena.t), self.count,
+                             self.lat, {} if gw is None else dict(gw.figures))
+        return self.arena.record(wall, dropped) | {"mode": "hil", "hil": figures}
 
 
 def main(cfg: HilWorldConfig) -> int:
@@ -397,4 +345,3 @@ def main(cfg: HilWorldConfig) -> int:
     return 0 if summary["steps"] > 0 else 1
 
 
-__all__ = ["ROBOTS_NAME", "HilWorld", "HilWorldConfig", "main", "port_path", "relay"]
