@@ -7,13 +7,15 @@ an agent cannot tell simulation from hardware or one transport from another.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from agents import const, laws
-from agents.claims import ClaimRules, PoseHistory, check_claim, consensus
+from agents.claims import ClaimRules, check_claim, consensus
 from agents.config import AgentConfig
 from agents.controllers import Controller, Observation, Range, make_controller
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
+from agents.sight import SharedSight
 
 PENDING_MAX = 64  # claims held for a frame not yet seen
 
@@ -24,8 +26,15 @@ class Outbox:
     claim: GBest | None
 
 
+def shared_sight(cfg: AgentConfig) -> SharedSight:
+    """A frame view and pose history for agents of one process configured like `cfg`."""
+    return SharedSight(cfg.limits.robots, ClaimRules(frame_step=cfg.controller.sample_time))
+
+
 class AgentCore:
-    def __init__(self, cfg: AgentConfig, controller: Controller | None = None) -> None:
+    def __init__(self, cfg: AgentConfig, controller: Controller | None = None,
+                 sight: SharedSight | None = None) -> None:
+        """`sight` is shared by the agents of one process (`shared_sight`); alone, an agent has its own."""
         self.cfg = cfg
         self.robot = cfg.robot
         self.controller = controller or make_controller(cfg.controller, cfg.seed, cfg.robot)
@@ -37,7 +46,10 @@ class AgentCore:
         self.heard: list[GBest] = []  # claims taken since the last frame, for the controller
         self.hears_all = self.controller.HEARS_ALL_CLAIMS
         self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
-        self.history = PoseHistory(cfg.limits.robots, self.rules)
+        self.sight = sight or shared_sight(cfg)
+        self.history = self.sight.history
+        self.sees = self.controller.SIGHT  # cm: robots further away cannot change its decision
+        self.newest = -math.inf  # stamp of the newest frame this agent handled
         self.pending: list[GBest] = []  # claims stamped after the newest frame we have
         self.claims_rejected = 0
         self.last_rejection = ""
@@ -48,7 +60,7 @@ class AgentCore:
         better = self._better(msg, self.gbest.get(msg.target))
         if not better and not self.hears_all:
             return  # nothing to gain from checking it: a flood costs only the comparison
-        if msg.stamp > self.history.newest:
+        if msg.stamp > self.newest:
             if better:  # bounded, so a flood of claims from the future cannot grow it
                 self.pending = [*self.pending[-(PENDING_MAX - 1):], msg]
             return
@@ -88,19 +100,19 @@ class AgentCore:
     def on_frame(self, frame: Frame) -> Outbox:
         """A command for every frame: the world in lockstep waits for it."""
         self.centres = {t.target: (t.x, t.y) for t in frame.targets}
-        self.history.add(frame)
+        view = self.sight.see(frame)
+        self.newest = frame.stamp
         if self.pending:
             due = [c for c in self.pending if c.stamp <= frame.stamp]
             self.pending = [c for c in self.pending if c.stamp > frame.stamp]
             for c in due:
                 self.on_gbest(c)
-        me = frame.pose(self.robot)
+        me = view.pose(self.robot)
         if me is None or frame.stamp - me.stamp > const.POSE_STALE_AFTER:
             # Not seen (or seen too long ago): we do not know where we are, so stand still.
             self.stale_frames += 1
             return Outbox(WheelCommand(self.robot, frame.seq, 0.0, 0.0), None)
-        others = tuple(p for p in frame.poses
-                       if p.robot != self.robot and frame.stamp - p.stamp <= const.POSE_STALE_AFTER)
+        others = view.others(self.robot, self.sees)
         ranges = tuple(Range(t.target, laws.distance((me.x, me.y), (t.x, t.y)), t.radius) for t in frame.targets)
         obs = Observation(self.robot, frame.stamp, me, others, frame.targets,
                           self.sensors.bits if self.sensors else 0, self.gbest, ranges, tuple(self.heard))

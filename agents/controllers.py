@@ -68,6 +68,9 @@ class Controller(Protocol):
     # Whether `Observation.heard` should carry every checked claim; when False the agent
     # checks only claims that beat its gBest, which keeps a flood of claims cheap.
     HEARS_ALL_CLAIMS: ClassVar[bool]
+    # cm: other robots further away than this cannot change a decision, so the agent
+    # hands over only those (from a neighbour grid); math.inf for every robot.
+    SIGHT: ClassVar[float]
 
     def step(self, obs: Observation) -> Decision: ...
 
@@ -125,6 +128,11 @@ class PaperController:
     """
 
     HEARS_ALL_CLAIMS: ClassVar[bool] = False
+    # The furthest robot any use of `others` can see: the corridor ahead (step), a robot
+    # explaining a sensor (ObstacleMemory.sense) and the way inwards (settle).
+    SIGHT: ClassVar[float] = 1.0 + max(math.hypot(ROBOT_LOOKAHEAD, ROBOT_DIAMETER + 1.0),
+                                       ROBOT_RADIUS + SENSOR_RANGE + ROBOT_DIAMETER,
+                                       math.hypot(ROBOT_DIAMETER + 4.0, ROBOT_DIAMETER + 0.5))
 
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg

@@ -160,6 +160,7 @@ def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray
 
 class ImprovedController:
     HEARS_ALL_CLAIMS: ClassVar[bool] = True  # every checked claim is a range sample for the target fit
+    SIGHT: ClassVar[float] = math.inf  # free_spot reads every robot in the target area, however far
 
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg

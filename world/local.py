@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import keys
-from agents.agent import AgentCore
+from agents.agent import AgentCore, shared_sight
 from agents.config import AgentConfig
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
 from agents.sharing import Edge
@@ -41,7 +41,9 @@ def edge_totals(edges: list[Edge]) -> dict[str, float]:
 def run_local(sc: Scenario, out: Path | None = None, tap: Tap | None = None) -> tuple[dict[str, Any], Arena]:
     arena = make_arena(sc)
     lim = sc.limits
-    agents = [AgentCore(AgentConfig(i, sc.seed, lim, sc.controller, sharing=sc.sharing)) for i in range(sc.robots)]
+    cfgs = [AgentConfig(i, sc.seed, lim, sc.controller, sharing=sc.sharing) for i in range(sc.robots)]
+    sight = shared_sight(cfgs[0]) if cfgs else None  # one frame view and pose history for all agents
+    agents = [AgentCore(c, sight=sight) for c in cfgs]
     edges = [Edge(sc.sharing, i, sc.robots, sc.seed) for i in range(sc.robots)]
 
     def bus(key: str, data: bytes) -> bytes:
