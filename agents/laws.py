@@ -19,10 +19,6 @@ def wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def sub(a: Vec, b: Vec) -> Vec:
-    return (a[0] - b[0], a[1] - b[1])
-
-
 def norm(v: Vec) -> float:
     return math.hypot(v[0], v[1])
 

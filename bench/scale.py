@@ -1,98 +1,131 @@
-"""Scale benchmark: 6, 50, 100 and 1000 robots; lockstep speed and real-time latency.
+"""Scale benchmark: 6 to 10000 robots, each figure a ratio to the numpy reference.
 
-    .venv/bin/python bench/scale.py [--sizes 6,50,100,1000]
+    .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000]
 
-Per size: where a 40 ms tick goes (world step, frame encode and decode, one
-agent's step), in-process lockstep speed, Zenoh lockstep speed and Zenoh real
-time (latency frame -> command p50/p99, missed (tick, robot) answers, late
-ticks), agents hosted several per process. docs/benchmarks.md "## Scale"
-records one run. Run by hand on an otherwise idle machine; never part of the tests.
+Per size, in this run: the reference (bench/reference.py, steps per CPU-second
+at the same n); the in-process lockstep run (world/local.py) in a child process
+of its own, capped at MEM_CAP of address space, giving steady steps per
+CPU-second (after the first steps, whose claim flood is reported apart), the
+first step's cost and the child's peak memory; up to --zenoh-max robots, Zenoh
+lockstep (simulated steps per wall second) and Zenoh real time (latency frame
+-> command p50/p99, missed (tick, robot) answers, late ticks), agents hosted
+several per process. docs/benchmarks.md "## Scale" records one run. Run by hand,
+with `nice`; never part of the tests.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 import tomllib
 from pathlib import Path
+from typing import Any
 
-from agents.agent import AgentCore
-from agents.config import AgentConfig
-from agents.messages import Frame
+from reference import steps_per_cpu_s  # bench/ is on the path when this file runs
+
+from agents import keys
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
 from world.local import run_local
 from world.scenario import load_scenario
-from world.sim import make_arena
 
 HERE = Path(__file__).resolve().parent
+
 PER_PROCESS = {6: 1, 50: 10, 100: 25, 1000: 250}
-SIM_S = {6: 10.0, 50: 10.0, 100: 10.0, 1000: 2.0}  # simulated seconds per lockstep run
+LOCAL_STEPS = {6: 500, 50: 200, 100: 100, 1000: 50, 5000: 25, 10000: 25}  # in-process steps timed
+SIM_S = {6: 10.0, 50: 10.0, 100: 10.0, 1000: 2.0}  # simulated seconds per Zenoh lockstep run
 REAL_S = {6: 10.0, 50: 10.0, 100: 10.0, 1000: 4.0}
+WARM = 2  # steps left out of the steady rate: the first claims reach every agent at step 1
+MEM_CAP = 8 << 30  # bytes of address space for an in-process child; beyond it the size "stops"
 
 
 def scenario(n: int, limit: float, d: Path, clock: str) -> Path:
     with (HERE / "scenarios" / f"swarm-{n}.toml").open("rb") as fh:
         data = tomllib.load(fh)
-    data["time_limit"] = limit
+    data["time_limit"] = max(1.0, limit)
     data.setdefault("clock", {})["mode"] = clock
     p = d / f"scale-{n}-{clock}.toml"
     p.write_text(dump_toml(data))
     return p
 
 
-def breakdown(n: int) -> dict[str, float]:
-    sc = load_scenario(HERE / "scenarios" / f"swarm-{n}.toml")
-    a = make_arena(sc)
-    reps = 5 if n >= 1000 else 20
-    t = time.perf_counter()
-    for _ in range(reps):
-        a.step({i: (5.0, 5.0) for i in range(a.n)})
-    world = (time.perf_counter() - t) / reps
-    t = time.perf_counter()
-    for _ in range(reps):
-        data = Frame(a.k, a.t, a.poses(), a.target_messages()).encode()
-    enc = (time.perf_counter() - t) / reps
-    t = time.perf_counter()
-    for _ in range(reps):
-        f = Frame.decode(data, sc.limits)
-    dec = (time.perf_counter() - t) / reps
-    agents = [AgentCore(AgentConfig(i, 1, sc.limits, sc.controller)) for i in range(min(n, 50))]
-    t = time.perf_counter()
-    for x in agents:
-        x.on_frame(f)
-    agent = (time.perf_counter() - t) / len(agents)
-    return {"world_ms": world * 1e3, "encode_ms": enc * 1e3, "decode_ms": dec * 1e3, "agent_ms": agent * 1e3,
-            "frame_kb": len(data) / 1024, "agents_ms": agent * n * 1e3}
+def local(n: int) -> dict[str, Any]:
+    """In this process: one in-process run of LOCAL_STEPS[n] steps, timed per frame."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = load_scenario(scenario(n, LOCAL_STEPS[n] * 0.04, Path(tmp), "lockstep"))
+    marks: list[float] = []
+
+    def tap(key: str, data: bytes, t: int) -> None:
+        if key == keys.FRAME:
+            marks.append(time.process_time())
+
+    t0 = time.process_time()
+    s, _ = run_local(sc, tap=tap)
+    marks.append(time.process_time())
+    steady = (len(marks) - 1 - WARM) / (marks[-1] - marks[WARM])
+    return {"local_steps_per_cpu_s": round(steady, 1), "first_steps_s": round(marks[WARM] - marks[0], 3),
+            "setup_s": round(marks[0] - t0, 3), "steps": s["steps"],
+            "peak_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)}
+
+
+def local_child(n: int) -> dict[str, Any]:
+    """`local` in a child process (its own peak memory), with its address space capped."""
+    def cap() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (MEM_CAP, MEM_CAP))
+
+    p = subprocess.run([sys.executable, __file__, "--local", str(n)], capture_output=True, text=True,
+                       preexec_fn=cap, check=False)
+    if p.returncode != 0:
+        tail = (p.stderr.strip().splitlines() or ["?"])[-1]
+        return {"local_stopped": f"exit {p.returncode}: {tail[:120]}"}
+    out: dict[str, Any] = json.loads(p.stdout.strip().splitlines()[-1])
+    return out
+
+
+def zenoh(n: int, d: Path) -> dict[str, Any]:
+    s = run(RunConfig(scenario(n, SIM_S[n], d, "lockstep"), d / f"z{n}", per_process=PER_PROCESS[n]))
+    r: dict[str, Any] = {"zenoh_steps_per_s": round(s["steps"] / s["wall_time_s"], 1)}
+    s = run(RunConfig(scenario(n, REAL_S[n], d, "realtime"), d / f"r{n}", per_process=PER_PROCESS[n]))
+    lat = s["latency_ms"] or {}
+    return r | {"lat_p50_ms": lat.get("p50"), "lat_p99_ms": lat.get("p99"), "missed_ticks": s["missed_ticks"],
+                "late_ticks": f"{s['late_ticks']} / {s['steps']}",
+                "missed_fraction": round(s["missed_ticks"] / max(1, s["steps"] * n), 4)}
+
+
+COLS = ["robots", "ref_steps_per_cpu_s", "local_steps_per_cpu_s", "local_ratio", "first_steps_s", "peak_mb",
+        "zenoh_steps_per_s", "zenoh_ratio", "lat_p50_ms", "lat_p99_ms", "missed_fraction", "late_ticks"]
 
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--sizes", default="6,50,100,1000")
-    sizes = [int(x) for x in p.parse_args().sizes.split(",")]
+    p.add_argument("--sizes", default="6,50,100,1000,5000,10000")
+    p.add_argument("--zenoh-max", type=int, default=1000, help="largest size also run over Zenoh")
+    p.add_argument("--local", type=int, help=argparse.SUPPRESS)  # the child's job
+    a = p.parse_args()
+    if a.local:
+        print(json.dumps(local(a.local)))
+        return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        for n in sizes:
-            r: dict[str, object] = {"robots": n, **{k: round(v, 2) for k, v in breakdown(n).items()}}
-            s, _ = run_local(load_scenario(scenario(n, SIM_S[n], d, "lockstep")))
-            r["local_steps_per_s"] = round(s["steps"] / s["wall_time_s"], 1)
-            s = run(RunConfig(scenario(n, SIM_S[n], d, "lockstep"), d / f"z{n}", per_process=PER_PROCESS[n]))
-            r["zenoh_steps_per_s"] = round(s["steps"] / s["wall_time_s"], 1)
-            s = run(RunConfig(scenario(n, REAL_S[n], d, "realtime"), d / f"r{n}", per_process=PER_PROCESS[n]))
-            lat = s["latency_ms"] or {}
-            r |= {"rt_steps": s["steps"], "rt_wall_s": s["wall_time_s"], "lat_p50_ms": lat.get("p50"),
-                  "lat_p99_ms": lat.get("p99"), "missed_ticks": s["missed_ticks"], "late_ticks": s["late_ticks"],
-                  "missed_fraction": round(s["missed_ticks"] / max(1, s["steps"] * n), 3)}
+        for n in [int(x) for x in a.sizes.split(",")]:
+            ref = steps_per_cpu_s(n)
+            r: dict[str, Any] = {"robots": n, "ref_steps_per_cpu_s": round(ref, 1), **local_child(n)}
+            if "local_steps_per_cpu_s" in r:
+                r["local_ratio"] = round(r["local_steps_per_cpu_s"] / ref, 4)
+            if n <= a.zenoh_max and n in PER_PROCESS:
+                r |= zenoh(n, Path(tmp))
+                r["zenoh_ratio"] = round(r["zenoh_steps_per_s"] / ref, 4)
             rows.append(r)
             print(json.dumps(r), flush=True)
-    cols = ["robots", "world_ms", "encode_ms", "decode_ms", "agent_ms", "agents_ms", "local_steps_per_s",
-            "zenoh_steps_per_s", "lat_p50_ms", "lat_p99_ms", "missed_ticks", "missed_fraction", "late_ticks"]
-    print("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
+    print("| " + " | ".join(COLS) + " |\n|" + "---|" * len(COLS))
     for r in rows:
-        print("| " + " | ".join(str(r.get(c)) for c in cols) + " |")
+        print("| " + " | ".join(str(r.get(c, r.get("local_stopped", "-") if c == "local_steps_per_cpu_s" else "-"))
+                                for c in COLS) + " |")
 
 
 if __name__ == "__main__":

@@ -66,13 +66,20 @@ def start_positions(sc: Scenario, rng: np.random.Generator) -> np.ndarray:
     lo = (h.x0 + ROBOT_RADIUS, h.y0 + ROBOT_RADIUS)
     hi = (h.x1 - ROBOT_RADIUS, h.y1 - ROBOT_RADIUS)
     out: list[tuple[float, float, float]] = []
-    for _ in range(200_000):
+    # Placed robots binned in cells of min_spacing: only the 3 x 3 cells round a draw can
+    # hold one too close, so placing n robots costs O(n), with the same draws and tests.
+    cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    gap = sc.min_spacing
+    for _ in range(200_000 + 20 * sc.robots):
         if len(out) == sc.robots:
             break
         x, y = rng.uniform(lo[0], hi[0]), rng.uniform(lo[1], hi[1])
-        if all(math.hypot(x - a, y - b) >= sc.min_spacing for a, b, _ in out) and not any(
+        cx, cy = math.floor(x / gap), math.floor(y / gap)
+        near = (q for ox in (-1, 0, 1) for oy in (-1, 0, 1) for q in cells.get((cx + ox, cy + oy), ()))
+        if all(math.hypot(x - a, y - b) >= gap for a, b in near) and not any(
                 _disc_hits_rect(x, y, ROBOT_RADIUS + 1.0, r) for r in sc.obstacles):
             out.append((x, y, rng.uniform(-math.pi, math.pi)))
+            cells.setdefault((cx, cy), []).append((x, y))
     if len(out) < sc.robots:
         raise ValueError(f"{sc.source}: robots.home: cannot place {sc.robots} robots "
                          f"{sc.min_spacing} cm apart in the home region")
