@@ -42,3 +42,33 @@ def test_near_pairs_finds_exactly_the_close_pairs():
     d = np.hypot(xy[:, 0, None] - xy[None, :, 0], xy[:, 1, None] - xy[None, :, 1])
     want = np.argwhere(np.triu(d < 7.0, 1))
     assert np.array_equal(np.stack([i, j], axis=1), want)
+
+
+def test_a_thousand_robots_run_in_process_within_a_memory_bound(tmp_path):
+    """1000 agents in one process share one frame view and pose history: a few steps,
+    first-step claim flood included, stay far below the 12 MB per agent a per-agent
+    history took (11.6 GB at 1000). Measured in a child so the figure is this run's peak."""
+    import json
+    import subprocess
+    import sys
+
+    code = """
+import json, resource, tomllib
+from pathlib import Path
+from swarm.sweep import dump_toml
+from world.local import run_local
+from world.scenario import load_scenario
+import sys
+data = tomllib.load(open(sys.argv[1], "rb"))
+data["time_limit"] = 1.0
+p = Path(sys.argv[2]) / "s.toml"
+p.write_text(dump_toml(data))
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+s, _ = run_local(load_scenario(p))
+print(json.dumps({"steps": s["steps"], "robots": s["robots"], "before_kb": before,
+                  "peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+"""
+    out = subprocess.run([sys.executable, "-c", code, str(BENCH / "swarm-1000.toml"), str(tmp_path)], capture_output=True, text=True, timeout=240, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["robots"] == 1000 and r["steps"] == 25
+    assert r["peak_kb"] - r["before_kb"] < 400 * 1024, r  # the run's own growth, KB
