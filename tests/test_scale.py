@@ -68,7 +68,8 @@ s, _ = run_local(load_scenario(p))
 print(json.dumps({"steps": s["steps"], "robots": s["robots"], "before_kb": before,
                   "peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
 """
-    out = subprocess.run([sys.executable, "-c", code, str(BENCH / "swarm-1000.toml"), str(tmp_path)], capture_output=True, text=True, timeout=240, check=True)
+    out = subprocess.run([sys.executable, "-c", code, str(BENCH / "swarm-1000.toml"), str(tmp_path)],
+                         capture_output=True, text=True, timeout=240, check=True)
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r["robots"] == 1000 and r["steps"] == 25
     assert r["peak_kb"] - r["before_kb"] < 400 * 1024, r  # the run's own growth, KB
