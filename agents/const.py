@@ -72,9 +72,6 @@ TARGET_RADIUS: Final = 15.0  # cm, a target area's default radius
 TARGET_TRIGGER: Final = 15.0  # cm centre to centre, a robot this close starts a moving target
 POSE_MARGIN: Final = 10.0  # cm a pose may lie outside the walls (tracker noise) before it is wrong
 
-# --- Agents' neighbour grid (agents/sight.py) --------------------------------
-NEIGHBOUR_CELL: Final = 25.0  # cm, side of the cells other robots are binned in per frame
-
 # --- Timing ------------------------------------------------------------------
 COMMAND_TIMEOUT: Final = 0.200  # s, a command older than this means stop (firmware watchdog too)
 STATUS_PERIOD: Final = 0.200  # s, robot status report period when its sensors do not change

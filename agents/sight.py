@@ -16,58 +16,60 @@ import numpy as np
 
 from agents import const
 from agents.claims import ClaimRules, PoseHistory
+from agents.grid import near_pairs
 from agents.messages import Frame, Pose
 
 
 class FrameView:
-    """One frame as arrays, with its fresh poses binned in square cells of `cell` cm."""
+    """One frame as arrays, with who is near whom among its fresh poses."""
 
-    def __init__(self, frame: Frame, cell: float = const.NEIGHBOUR_CELL) -> None:
+    def __init__(self, frame: Frame) -> None:
         self.frame = frame
         poses = frame.poses
         n = len(poses)
         self.ids = np.fromiter((p.robot for p in poses), np.int64, n)
         self.xy = np.array([(p.x, p.y) for p in poses], dtype=float).reshape(n, 2)
         self.row = {p.robot: i for i, p in enumerate(poses)}
-        self.cell = cell
-        # Only fresh poses are binned: an ageing pose is no robot an agent can see.
-        fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
-        self.fresh = fresh
-        self.cells: dict[tuple[int, int], list[int]] = {}
-        keys = np.floor(self.xy[fresh] / cell).astype(np.int64).tolist() if fresh else []
-        for i, (cx, cy) in zip(fresh, keys, strict=True):
-            self.cells.setdefault((cx, cy), []).append(i)
+        # Only fresh poses count: an ageing pose is no robot an agent can see.
+        self.fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
+        self._near: dict[float, list[list[int]]] = {}  # radius -> per row, the fresh rows nearer than it
 
     def pose(self, robot: int) -> Pose | None:
         i = self.row.get(robot)
         return None if i is None else self.frame.poses[i]
 
     def others(self, robot: int, radius: float) -> tuple[Pose, ...]:
-        """Fresh poses of the other robots within `radius` cm of `robot`, in frame order
-        (the order the full scan gave, so consumers see the same sequence)."""
+        """Fresh poses of the other robots nearer than `radius` cm to `robot`, in frame
+        order (the order the full scan gave, so consumers see the same sequence)."""
         poses = self.frame.poses
         me = self.row.get(robot)
         if not math.isfinite(radius):
             return tuple(poses[i] for i in self.fresh if i != me)
         if me is None:
             return ()
-        x, y = poses[me].x, poses[me].y
-        reach = math.ceil(radius / self.cell)
-        cx, cy = math.floor(x / self.cell), math.floor(y / self.cell)
-        rows: list[int] = []
-        for ox in range(-reach, reach + 1):
-            for oy in range(-reach, reach + 1):
-                found = self.cells.get((cx + ox, cy + oy))
-                if found:
-                    rows.extend(found)
-        rows.sort()
-        r2 = radius * radius
-        out = []
-        for i in rows:
-            p = poses[i]
-            if i != me and (p.x - x) ** 2 + (p.y - y) ** 2 <= r2:
-                out.append(p)
-        return tuple(out)
+        near = self._near.get(radius)
+        if near is None:
+            near = self._near[radius] = self._neighbours(radius)
+        return tuple(poses[i] for i in near[me])
+
+    def _neighbours(self, radius: float) -> list[list[int]]:
+        """Per row, the other fresh rows nearer than `radius`, ascending: one cell-list
+        query (agents.grid) for the whole frame instead of a scan per agent."""
+        n = len(self.frame.poses)
+        out: list[list[int]] = [[] for _ in range(n)]
+        if n < 2:
+            return out
+        i, j = near_pairs(self.xy, radius)
+        me, other = np.concatenate([i, j]), np.concatenate([j, i])
+        fresh = np.zeros(n, dtype=bool)
+        fresh[self.fresh] = True
+        seen = fresh[other]
+        me, other = me[seen], other[seen]
+        order = np.lexsort((other, me))
+        me, other = me[order].tolist(), other[order].tolist()
+        for a, b in zip(me, other, strict=True):
+            out[a].append(b)
+        return out
 
 
 class SharedSight:

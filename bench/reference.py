@@ -4,7 +4,7 @@
 
 n unicycles, each a PSO particle with its own pBest: one vectorised PSO update
 (Eq. 6-7) towards pBest and the swarm's gBest, a cell-list neighbour query
-(world.sim.near_pairs) for robots in the corridor ahead, steering by the error
+(agents.grid.near_pairs) for robots in the corridor ahead, steering by the error
 angle, exact arc integration of Eq. (1), and the fitness update. It does what
 one lockstep tick of the swarm does in kind, with none of its bookkeeping, so
 what the real step costs beyond it is overhead. Figures are steps per
@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from agents.const import C1, C2, INERTIA, ROBOT_DIAMETER, SAMPLE_TIME, V_MAX, WHEEL_BASE
-from world.sim import near_pairs
+from agents.grid import near_pairs
 
 LOOKAHEAD = 20.0  # cm, as the paper controller's robot corridor
 GAIN = 4.0  # 1/s, turn rate per rad of heading error
