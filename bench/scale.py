@@ -41,7 +41,7 @@ LOCAL_STEPS = {6: 500, 50: 200, 100: 100, 1000: 50, 5000: 25, 10000: 25}  # in-p
 SIM_S = {6: 10.0, 50: 10.0, 100: 10.0, 1000: 2.0}  # simulated seconds per Zenoh lockstep run
 REAL_S = {6: 10.0, 50: 10.0, 100: 10.0, 1000: 4.0}
 WARM = 2  # steps left out of the steady rate: the first claims reach every agent at step 1
-MEM_CAP = 8 << 30  # bytes of address space for an in-process child; beyond it the size "stops"
+MEM_CAP = 6 << 30  # bytes of address space for an in-process child; beyond it the size "stops"
 
 
 def scenario(n: int, limit: float, d: Path, clock: str) -> Path:
