@@ -18,13 +18,14 @@ from collections.abc import Callable
 import zenoh
 
 from agents import keys
-from agents.agent import AgentCore
+from agents.agent import AgentCore, shared_sight
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
 from agents.messages import Frame, GBest, SensorReport, Stats
 from agents.node import decode_claim
 from agents.sharing import Edge
+from agents.sight import SharedSight
 
 log = logging.getLogger(__name__)
 
@@ -46,9 +47,9 @@ def parse_ids(text: str) -> list[int]:
 class Hosted:
     """One robot's agent inside a host."""
 
-    def __init__(self, cfg: AgentConfig) -> None:
+    def __init__(self, cfg: AgentConfig, sight: SharedSight | None = None) -> None:
         self.cfg = cfg
-        self.core = AgentCore(cfg)
+        self.core = AgentCore(cfg, sight=sight)
         self.edge = Edge(cfg.sharing, cfg.robot, cfg.limits.robots, cfg.seed)
         self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
         self.generation = 1
@@ -63,7 +64,8 @@ class AgentHost:
     def __init__(self, cfgs: list[AgentConfig]) -> None:
         if not cfgs:
             raise ValueError("no robots to host")
-        self.agents = {c.robot: Hosted(c) for c in cfgs}
+        sight = shared_sight(cfgs[0])  # one frame view and pose history for every hosted agent
+        self.agents = {c.robot: Hosted(c, sight) for c in cfgs}
         self.cfg = cfgs[0]  # session, limits and lockstep are the same for every hosted robot
         self.drops = Drops()  # the process's; each hosted agent reports it
         self._gbest_replies: dict[str, bytes] = {}
