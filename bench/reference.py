@@ -70,13 +70,19 @@ class Swarm:
 
 def steps_per_cpu_s(n: int, seconds: float = 1.0, min_steps: int = 20) -> float:
     """Reference steps per CPU-second at n robots, timed for at least `seconds` of CPU."""
+    return rate(n, seconds, min_steps)[0]
+
+
+def rate(n: int, seconds: float = 1.0, min_steps: int = 20) -> tuple[float, float]:
+    """Reference (steps per CPU-second, steps per wall second) at n robots: the wall rate
+    is the yardstick for figures timed on the wall clock (Zenoh runs), under the same load."""
     sw = Swarm(n)
     sw.step()  # warm-up: first-call costs are no part of a step
-    t0, k = time.process_time(), 0
+    t0, w0, k = time.process_time(), time.perf_counter(), 0
     while k < min_steps or time.process_time() - t0 < seconds:
         sw.step()
         k += 1
-    return k / (time.process_time() - t0)
+    return k / (time.process_time() - t0), k / (time.perf_counter() - w0)
 
 
 def main() -> None:

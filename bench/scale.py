@@ -2,11 +2,11 @@
 
     .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000]
 
-Per size, in this run: the reference (bench/reference.py, steps per CPU-second
-at the same n); the in-process lockstep run (world/local.py) in a child process
-of its own, capped at MEM_CAP of address space, giving steady steps per
-CPU-second (after the first steps, whose claim flood is reported apart), the
-first step's cost and the child's peak memory; up to --zenoh-max robots, Zenoh
+Per size, in this run: the reference (bench/reference.py at the same n, steps
+per CPU-second for in-process figures, per wall second for Zenoh ones); the
+in-process lockstep run (world/local.py) in a child process of its own, capped
+at MEM_CAP of address space, giving steady steps per CPU-second (after the
+first steps, whose claim flood is reported apart), the first steps' cost and the child's peak memory; up to --zenoh-max robots, Zenoh
 lockstep (simulated steps per wall second) and Zenoh real time (latency frame
 -> command p50/p99, missed (tick, robot) answers, late ticks), agents hosted
 several per process. docs/benchmarks.md "## Scale" records one run. Run by hand,
@@ -26,7 +26,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from reference import steps_per_cpu_s  # bench/ is on the path when this file runs
+from reference import rate  # bench/ is on the path when this file runs
 
 from agents import keys
 from swarm.run import RunConfig, run
@@ -98,7 +98,8 @@ def zenoh(n: int, d: Path) -> dict[str, Any]:
 
 
 COLS = ["robots", "ref_steps_per_cpu_s", "local_steps_per_cpu_s", "local_ratio", "first_steps_s", "peak_mb",
-        "zenoh_steps_per_s", "zenoh_ratio", "lat_p50_ms", "lat_p99_ms", "missed_fraction", "late_ticks"]
+        "ref_steps_per_wall_s", "zenoh_steps_per_s", "zenoh_ratio", "lat_p50_ms", "lat_p99_ms", "missed_fraction",
+        "late_ticks"]
 
 
 def main() -> None:
@@ -113,13 +114,14 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in [int(x) for x in a.sizes.split(",")]:
-            ref = steps_per_cpu_s(n)
-            r: dict[str, Any] = {"robots": n, "ref_steps_per_cpu_s": round(ref, 1), **local_child(n)}
+            ref, ref_wall = rate(n)
+            r: dict[str, Any] = {"robots": n, "ref_steps_per_cpu_s": round(ref, 1),
+                                 "ref_steps_per_wall_s": round(ref_wall, 1), **local_child(n)}
             if "local_steps_per_cpu_s" in r:
                 r["local_ratio"] = round(r["local_steps_per_cpu_s"] / ref, 4)
             if n <= a.zenoh_max and n in PER_PROCESS:
                 r |= zenoh(n, Path(tmp))
-                r["zenoh_ratio"] = round(r["zenoh_steps_per_s"] / ref, 4)
+                r["zenoh_ratio"] = round(r["zenoh_steps_per_s"] / ref_wall, 4)
             rows.append(r)
             print(json.dumps(r), flush=True)
     print("| " + " | ".join(COLS) + " |\n|" + "---|" * len(COLS))
