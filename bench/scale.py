@@ -5,12 +5,13 @@
 Per size, in this run: the reference (bench/reference.py at the same n, steps
 per CPU-second for in-process figures, per wall second for Zenoh ones); the
 in-process lockstep run (world/local.py) in a child process of its own, capped
-at MEM_CAP of address space, giving steady steps per CPU-second (after the
-first steps, whose claim flood is reported apart), the first steps' cost and the child's peak memory; up to --zenoh-max robots, Zenoh
-lockstep (simulated steps per wall second) and Zenoh real time (latency frame
--> command p50/p99, missed (tick, robot) answers, late ticks), agents hosted
-several per process. docs/benchmarks.md "## Scale" records one run. Run by hand,
-with `nice`; never part of the tests.
+at MEM_CAP of address space: steady steps per CPU-second (after the first
+steps, whose claim flood is reported apart), the first steps' cost and the
+child's peak memory; up to --zenoh-max robots, Zenoh lockstep (simulated steps
+per wall second) and Zenoh real time (latency frame -> command p50/p99, missed
+(tick, robot) answers, late ticks), agents hosted several per process.
+docs/benchmarks.md "## Scale" records one run. Run by hand, with `nice`; never
+part of the tests.
 """
 
 from __future__ import annotations
