@@ -1,6 +1,6 @@
 """Scale benchmark: 6 to 10000 robots, each figure a ratio to the numpy reference.
 
-    .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000]
+    .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000] [--split]
 
 Per size, in this run: the reference (bench/reference.py at the same n, steps
 per CPU-second for in-process figures, per wall second for Zenoh ones); the
@@ -30,10 +30,14 @@ from typing import Any
 from reference import rate  # bench/ is on the path when this file runs
 
 from agents import keys
+from agents.agent import AgentCore, shared_sight
+from agents.config import AgentConfig
+from agents.messages import Frame
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
 from world.local import run_local
 from world.scenario import load_scenario
+from world.sim import make_arena
 
 HERE = Path(__file__).resolve().parent
 
@@ -88,6 +92,36 @@ def local_child(n: int) -> dict[str, Any]:
     return out
 
 
+def split(n: int, steps: int = 10) -> dict[str, float]:
+    """CPU ms per step by part, the agents driven as world/local.py does without the
+    per-robot sensor and command messages: frame build, encode + decode, agents, world."""
+    sc = load_scenario(HERE / "scenarios" / f"swarm-{n}.toml")
+    arena = make_arena(sc)
+    cfgs = [AgentConfig(i, sc.seed, sc.limits, sc.controller) for i in range(n)]
+    sight = shared_sight(cfgs[0])
+    agents = [AgentCore(c, sight=sight) for c in cfgs]
+    tot = dict.fromkeys(("frame_ms", "codec_ms", "agents_ms", "claims_ms", "world_ms"), 0.0)
+    for k in range(WARM + steps):
+        t = [time.process_time()]
+        frame = Frame(arena.k, arena.t, arena.poses(), arena.target_messages())
+        t.append(time.process_time())
+        frame = Frame.decode(frame.encode(), sc.limits)
+        t.append(time.process_time())
+        outs = [a.on_frame(frame) for a in agents]
+        t.append(time.process_time())
+        for o in outs:
+            if o.claim is not None:
+                for a in agents:
+                    a.on_gbest(o.claim)
+        t.append(time.process_time())
+        arena.step({o.command.robot: (o.command.left, o.command.right) for o in outs})
+        t.append(time.process_time())
+        if k >= WARM:
+            for i, name in enumerate(tot):
+                tot[name] += (t[i + 1] - t[i]) * 1e3 / steps
+    return {k: round(v, 2) for k, v in tot.items()}
+
+
 def zenoh(n: int, d: Path) -> dict[str, Any]:
     s = run(RunConfig(scenario(n, SIM_S[n], d, "lockstep"), d / f"z{n}", per_process=PER_PROCESS[n]))
     r: dict[str, Any] = {"zenoh_steps_per_s": round(s["steps"] / s["wall_time_s"], 1)}
@@ -108,9 +142,14 @@ def main() -> None:
     p.add_argument("--sizes", default="6,50,100,1000,5000,10000")
     p.add_argument("--zenoh-max", type=int, default=1000, help="largest size also run over Zenoh")
     p.add_argument("--local", type=int, help=argparse.SUPPRESS)  # the child's job
+    p.add_argument("--split", action="store_true", help="only where a step's CPU goes, per size")
     a = p.parse_args()
     if a.local:
         print(json.dumps(local(a.local)))
+        return
+    if a.split:
+        for n in [int(x) for x in a.sizes.split(",")]:
+            print(json.dumps({"robots": n, **split(n)}), flush=True)
         return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
