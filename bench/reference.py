@@ -1,6 +1,6 @@
 """The yardstick for bench/scale.py: a plain numpy swarm step, no messages, no objects.
 
-    .venv/bin/python bench/reference.py [--robots 1000] [--steps 200]
+    .venv/bin/python bench/reference.py [--robots 1000] [--seconds 2]
 
 n unicycles, each a PSO particle with its own pBest: one vectorised PSO update
 (Eq. 6-7) towards pBest and the swarm's gBest, a cell-list neighbour query
