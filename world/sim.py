@@ -145,8 +145,7 @@ class Arena:
 
     # --- what the pose source and the radios report --------------------------------
     def poses(self) -> tuple[Pose, ...]:
-        return tuple(Pose(i, float(x), float(y), float(th), self.t)
-                     for i, (x, y, th) in enumerate(self.state))
+        return tuple(Pose(i, x, y, th, self.t) for i, (x, y, th) in enumerate(self.state.tolist()))
 
     def target_messages(self) -> tuple[Target, ...]:
         return tuple(Target(i, m.x, m.y, m.spec.radius) for i, m in enumerate(self.targets))
@@ -193,17 +192,20 @@ class Arena:
         """Advance H. `commands` maps robot to wheel speeds; a robot without one stops."""
         dt = self.sc.step
         prev = self.state[:, :2].copy()
-        for i in range(self.n):
+        moved = []
+        # Rows as Python floats: the same values, without a numpy scalar per robot.
+        for i, ((x, y, th), bits) in enumerate(zip(self.state.tolist(), self.sensors.tolist(), strict=True)):
             # Like the firmware: no fresh command, motors off, reflex included, so a robot
             # whose host is gone stays put; with one, the reflex overrides it.
             wheels = commands.get(i)
             if wheels is None:
                 wheels = (0.0, 0.0)
-            elif (reflex := laws.reflex(int(self.sensors[i]))) is not None:
+            elif (reflex := laws.reflex(bits)) is not None:
                 wheels = reflex
                 self.reflex_steps[i] += 1
-            x, y, th = self.state[i]
-            self.state[i] = laws.drive(x, y, th, wheels[0], wheels[1], dt)
+            moved.append(laws.drive(x, y, th, wheels[0], wheels[1], dt))
+        if moved:
+            self.state[:] = moved
         self._collide()
         self.path_length += np.hypot(*(self.state[:, :2] - prev).T)
         self.t = round(self.t + dt, 9)
@@ -216,14 +218,19 @@ class Arena:
 
     def _collide(self) -> None:
         s, r, w, h = self.state, ROBOT_RADIUS, self.sc.limits.width, self.sc.limits.height
-        for i in range(self.n):
-            x, y = s[i, 0], s[i, 1]
-            nx, ny = min(max(x, r), w - r), min(max(y, r), h - r)
-            touching = (nx, ny) != (x, y)
-            if touching and i not in self._touch_wall:
-                self.collisions.robot_wall += 1
-            (self._touch_wall.add if touching else self._touch_wall.discard)(i)
-            s[i, 0], s[i, 1] = nx, ny
+        # Walls for every robot at once (clamping picks one of the operands: exact).
+        nx, ny = np.minimum(np.maximum(s[:, 0], r), w - r), np.minimum(np.maximum(s[:, 1], r), h - r)
+        walled = set(np.flatnonzero((nx != s[:, 0]) | (ny != s[:, 1])).tolist())
+        self.collisions.robot_wall += len(walled - self._touch_wall)
+        self._touch_wall = walled
+        s[:, 0], s[:, 1] = nx, ny
+        # Obstacles only for robots within a radius of one's box: no other can touch any
+        # (and only a touch pushes a robot), so the loop below sees every contact.
+        near = np.zeros(self.n, dtype=bool)
+        for x0, y0, x1, y1 in self._obs:
+            near |= (s[:, 0] > x0 - r) & (s[:, 0] < x1 + r) & (s[:, 1] > y0 - r) & (s[:, 1] < y1 + r)
+        self._touch_obs = {(i, j) for i, j in self._touch_obs if near[i]}
+        for i in np.flatnonzero(near).tolist():
             for j, (x0, y0, x1, y1) in enumerate(self._obs):
                 cx, cy = min(max(s[i, 0], x0), x1), min(max(s[i, 1], y0), y1)
                 gap = math.hypot(s[i, 0] - cx, s[i, 1] - cy)
@@ -262,7 +269,11 @@ class Arena:
         np.clip(s[:, 1], r, h - r, out=s[:, 1])
 
     def _score(self) -> None:
-        for i in range(self.n):
+        # The exact test (`inside`) only for robots a cm-wide margin does not rule out.
+        maybe = np.zeros(self.n, dtype=bool)
+        for m in self.targets:
+            maybe |= np.hypot(self.state[:, 0] - m.x, self.state[:, 1] - m.y) <= m.spec.radius + 1.0
+        for i in np.flatnonzero(maybe).tolist():
             if self.reach_time[i] is None and self.inside(i):
                 self.reach_time[i] = self.t
         for m in self.targets:
