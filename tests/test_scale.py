@@ -72,4 +72,5 @@ print(json.dumps({"steps": s["steps"], "robots": s["robots"], "before_kb": befor
                          capture_output=True, text=True, timeout=240, check=True)
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r["robots"] == 1000 and r["steps"] == 25
-    assert r["peak_kb"] - r["before_kb"] < 400 * 1024, r  # the run's own growth, KB
+    # The run's own growth: ~30 MB measured; a per-agent n-wide array would add GBs.
+    assert r["peak_kb"] - r["before_kb"] < 200 * 1024, r
