@@ -16,6 +16,7 @@ import numpy as np
 
 from agents import const, laws
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
+from agents.grid import near_pairs
 from agents.messages import Pose, Target
 from world.scenario import Rect, Scenario, TargetSpec
 
@@ -24,39 +25,6 @@ RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 # list finds close (O(n)); below, every pair (O(n^2) numpy is faster for few robots).
 # Both compute each pair's figures with the same operations, so results are identical.
 GRID_ABOVE = 64
-
-
-def near_pairs(xy: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-    """Every pair i < j with centres closer than `reach`, sorted by (i, j), from a
-    cell list of side `reach` (only the 3 x 3 neighbouring cells can hold one)."""
-    cell = np.floor(xy / reach).astype(np.int64)
-    cell -= cell.min(axis=0)
-    span = int(cell[:, 1].max()) + 3
-    key = (cell[:, 0] + 1) * span + cell[:, 1] + 1
-    order = np.argsort(key, kind="stable")
-    sorted_keys = key[order]
-    ii, jj = [], []
-    for ox in (-1, 0, 1):
-        for oy in (-1, 0, 1):
-            want = key + ox * span + oy
-            lo = np.searchsorted(sorted_keys, want, "left")
-            hi = np.searchsorted(sorted_keys, want, "right")
-            count = hi - lo
-            if not count.any():
-                continue
-            i = np.repeat(np.arange(len(xy)), count)
-            starts = np.repeat(lo, count)
-            offs = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-            ii.append(i)
-            jj.append(order[starts + offs])
-    i, j = np.concatenate(ii), np.concatenate(jj)
-    keep = i < j
-    i, j = i[keep], j[keep]
-    d2 = (xy[i, 0] - xy[j, 0]) ** 2 + (xy[i, 1] - xy[j, 1]) ** 2
-    keep = d2 < reach * reach
-    i, j = i[keep], j[keep]
-    srt = np.lexsort((j, i))
-    return i[srt], j[srt]
 SENSOR_WEIGHTS = const.SENSOR_BITS  # left, front, right, as in SENSOR_ANGLES
 
 
@@ -66,13 +34,20 @@ def start_positions(sc: Scenario, rng: np.random.Generator) -> np.ndarray:
     lo = (h.x0 + ROBOT_RADIUS, h.y0 + ROBOT_RADIUS)
     hi = (h.x1 - ROBOT_RADIUS, h.y1 - ROBOT_RADIUS)
     out: list[tuple[float, float, float]] = []
-    for _ in range(200_000):
+    # Placed robots binned in cells of min_spacing: only the 3 x 3 cells round a draw can
+    # hold one too close, so placing n robots costs O(n), with the same draws and tests.
+    cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    gap = sc.min_spacing
+    for _ in range(200_000 + 20 * sc.robots):
         if len(out) == sc.robots:
             break
         x, y = rng.uniform(lo[0], hi[0]), rng.uniform(lo[1], hi[1])
-        if all(math.hypot(x - a, y - b) >= sc.min_spacing for a, b, _ in out) and not any(
+        cx, cy = math.floor(x / gap), math.floor(y / gap)
+        near = (q for ox in (-1, 0, 1) for oy in (-1, 0, 1) for q in cells.get((cx + ox, cy + oy), ()))
+        if all(math.hypot(x - a, y - b) >= gap for a, b in near) and not any(
                 _disc_hits_rect(x, y, ROBOT_RADIUS + 1.0, r) for r in sc.obstacles):
             out.append((x, y, rng.uniform(-math.pi, math.pi)))
+            cells.setdefault((cx, cy), []).append((x, y))
     if len(out) < sc.robots:
         raise ValueError(f"{sc.source}: robots.home: cannot place {sc.robots} robots "
                          f"{sc.min_spacing} cm apart in the home region")
@@ -178,8 +153,7 @@ class Arena:
 
     # --- what the pose source and the radios report --------------------------------
     def poses(self) -> tuple[Pose, ...]:
-        return tuple(Pose(i, float(x), float(y), float(th), self.t)
-                     for i, (x, y, th) in enumerate(self.state))
+        return tuple(Pose(i, x, y, th, self.t) for i, (x, y, th) in enumerate(self.state.tolist()))
 
     def target_messages(self) -> tuple[Target, ...]:
         return tuple(Target(i, m.x, m.y, m.spec.radius) for i, m in enumerate(self.targets))
@@ -226,20 +200,24 @@ class Arena:
         """Advance H. `commands` maps robot to wheel speeds; a robot without one stops."""
         dt = self.sc.step
         prev = self.state[:, :2].copy()
+        moved = []
         if self.bodies is not None:  # they take their commands themselves (over the radio)
             self.state, reflexed = self.bodies.drive(self.state.copy(), self.sensors, dt)
             self.reflex_steps += reflexed
-        for i in range(self.n if self.bodies is None else 0):
+        rows = zip(self.state.tolist(), self.sensors.tolist(), strict=True) if self.bodies is None else ()
+        # Rows as Python floats: the same values, without a numpy scalar per robot.
+        for i, ((x, y, th), bits) in enumerate(rows):
             # Like the firmware: no fresh command, motors off, reflex included, so a robot
             # whose host is gone stays put; with one, the reflex overrides it.
             wheels = commands.get(i)
             if wheels is None:
                 wheels = (0.0, 0.0)
-            elif (reflex := laws.reflex(int(self.sensors[i]))) is not None:
+            elif (reflex := laws.reflex(bits)) is not None:
                 wheels = reflex
                 self.reflex_steps[i] += 1
-            x, y, th = self.state[i]
-            self.state[i] = laws.drive(x, y, th, wheels[0], wheels[1], dt)
+            moved.append(laws.drive(x, y, th, wheels[0], wheels[1], dt))
+        if moved:
+            self.state[:] = moved
         self._collide()
         self.path_length += np.hypot(*(self.state[:, :2] - prev).T)
         self.t = round(self.t + dt, 9)
@@ -252,14 +230,19 @@ class Arena:
 
     def _collide(self) -> None:
         s, r, w, h = self.state, ROBOT_RADIUS, self.sc.limits.width, self.sc.limits.height
-        for i in range(self.n):
-            x, y = s[i, 0], s[i, 1]
-            nx, ny = min(max(x, r), w - r), min(max(y, r), h - r)
-            touching = (nx, ny) != (x, y)
-            if touching and i not in self._touch_wall:
-                self.collisions.robot_wall += 1
-            (self._touch_wall.add if touching else self._touch_wall.discard)(i)
-            s[i, 0], s[i, 1] = nx, ny
+        # Walls for every robot at once (clamping picks one of the operands: exact).
+        nx, ny = np.minimum(np.maximum(s[:, 0], r), w - r), np.minimum(np.maximum(s[:, 1], r), h - r)
+        walled = set(np.flatnonzero((nx != s[:, 0]) | (ny != s[:, 1])).tolist())
+        self.collisions.robot_wall += len(walled - self._touch_wall)
+        self._touch_wall = walled
+        s[:, 0], s[:, 1] = nx, ny
+        # Obstacles only for robots within a radius of one's box: no other can touch any
+        # (and only a touch pushes a robot), so the loop below sees every contact.
+        near = np.zeros(self.n, dtype=bool)
+        for x0, y0, x1, y1 in self._obs:
+            near |= (s[:, 0] > x0 - r) & (s[:, 0] < x1 + r) & (s[:, 1] > y0 - r) & (s[:, 1] < y1 + r)
+        self._touch_obs = {(i, j) for i, j in self._touch_obs if near[i]}
+        for i in np.flatnonzero(near).tolist():
             for j, (x0, y0, x1, y1) in enumerate(self._obs):
                 cx, cy = min(max(s[i, 0], x0), x1), min(max(s[i, 1], y0), y1)
                 gap = math.hypot(s[i, 0] - cx, s[i, 1] - cy)
@@ -298,7 +281,11 @@ class Arena:
         np.clip(s[:, 1], r, h - r, out=s[:, 1])
 
     def _score(self) -> None:
-        for i in range(self.n):
+        # The exact test (`inside`) only for robots a cm-wide margin does not rule out.
+        maybe = np.zeros(self.n, dtype=bool)
+        for m in self.targets:
+            maybe |= np.hypot(self.state[:, 0] - m.x, self.state[:, 1] - m.y) <= m.spec.radius + 1.0
+        for i in np.flatnonzero(maybe).tolist():
             if self.reach_time[i] is None and self.inside(i):
                 self.reach_time[i] = self.t
         for m in self.targets:

@@ -1,0 +1,90 @@
+"""What the agents of one process know of a frame, built once and shared.
+
+A frame carries every robot's pose, but an agent needs its own pose, the
+robots near it and, for the claim check, each robot's recent track. Looking
+these up in the frame's tuple of poses costs every agent O(n), so the swarm
+O(n^2). `FrameView` holds one frame as arrays with a cell list, built once per
+frame; `SharedSight` holds the last view and the pose history, so every agent
+hosted in a process (in-process runs, `swarm agent --ids`) reads the same ones.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agents import const
+from agents.claims import ClaimRules, PoseHistory
+from agents.grid import near_pairs
+from agents.messages import Frame, Pose
+
+
+class FrameView:
+    """One frame as arrays, with who is near whom among its fresh poses."""
+
+    def __init__(self, frame: Frame) -> None:
+        self.frame = frame
+        poses = frame.poses
+        n = len(poses)
+        self.ids = np.fromiter((p.robot for p in poses), np.int64, n)
+        self.xy = np.array([(p.x, p.y) for p in poses], dtype=float).reshape(n, 2)
+        self.row = {p.robot: i for i, p in enumerate(poses)}
+        # Only fresh poses count: an ageing pose is no robot an agent can see.
+        self.fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
+        self._near: dict[float, list[list[int]]] = {}  # radius -> per row, the fresh rows nearer than it
+
+    def pose(self, robot: int) -> Pose | None:
+        i = self.row.get(robot)
+        return None if i is None else self.frame.poses[i]
+
+    def others(self, robot: int, radius: float) -> tuple[Pose, ...]:
+        """Fresh poses of the other robots nearer than `radius` cm to `robot`, in frame
+        order (the order the full scan gave, so consumers see the same sequence)."""
+        poses = self.frame.poses
+        me = self.row.get(robot)
+        if not math.isfinite(radius):
+            return tuple(poses[i] for i in self.fresh if i != me)
+        if me is None:
+            return ()
+        near = self._near.get(radius)
+        if near is None:
+            near = self._near[radius] = self._neighbours(radius)
+        return tuple(poses[i] for i in near[me])
+
+    def _neighbours(self, radius: float) -> list[list[int]]:
+        """Per row, the other fresh rows nearer than `radius`, ascending: one cell-list
+        query (agents.grid) for the whole frame instead of a scan per agent."""
+        n = len(self.frame.poses)
+        out: list[list[int]] = [[] for _ in range(n)]
+        if n < 2:
+            return out
+        i, j = near_pairs(self.xy, radius)
+        me, other = np.concatenate([i, j]), np.concatenate([j, i])
+        fresh = np.zeros(n, dtype=bool)
+        fresh[self.fresh] = True
+        seen = fresh[other]
+        me, other = me[seen], other[seen]
+        order = np.lexsort((other, me))
+        me, other = me[order].tolist(), other[order].tolist()
+        for a, b in zip(me, other, strict=True):
+            out[a].append(b)
+        return out
+
+
+class SharedSight:
+    """The last frame's view and the pose history, for every agent of one process.
+
+    Agents of one process see the same frames, so the first agent to handle a
+    frame builds its view and adds it to the history; the others reuse both.
+    """
+
+    def __init__(self, robots: int, rules: ClaimRules) -> None:
+        self.history = PoseHistory(robots, rules)
+        self.view: FrameView | None = None
+
+    def see(self, frame: Frame) -> FrameView:
+        if self.view is None or self.view.frame is not frame:
+            self.view = FrameView(frame)
+            self.history.add_view(self.view)
+        return self.view
