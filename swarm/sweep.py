@@ -14,6 +14,9 @@ A sweep file:
     sharing.topology = ["global", "radius", "ring", "none"]
     sharing.loss = [0.0, 0.5]
     controller.w = [0.3, 0.5]
+    # a factor (any name) whose levels each set several keys, column value = label:
+    topology = [{label = "global", sharing.topology = "global"},
+                {label = "radius-30", sharing.topology = "radius", sharing.radius = 30.0}]
 
 A key is any scenario key, dotted (`robots.count`, `controller.c1`,
 `sharing.delay`, `time_limit`); the trial's scenario file is checked like any
@@ -38,6 +41,7 @@ from agents.config import ConfigError, read_toml
 
 MODES = ("zenoh", "in-process")
 Value = str | int | float | bool
+Setting = Value | list[Value]
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,15 @@ class Sweep:
     fixed: tuple[tuple[str, Value], ...]
     vary: tuple[tuple[str, tuple[Value, ...]], ...]
     per_process: int = 1
+    # (factor, label) -> the scenario keys that level sets
+    linked: tuple[tuple[tuple[str, Value], tuple[tuple[str, Setting], ...]], ...] = ()
+
+    def settings(self, key: str, value: Value) -> list[tuple[str, Setting]]:
+        """The scenario keys one factor level sets."""
+        for (k, label), sets in self.linked:
+            if k == key and label == value:
+                return list(sets)
+        return [(key, value)]
 
 
 @dataclass(frozen=True)
@@ -88,6 +101,11 @@ def _scalar(v: Any) -> bool:
     return isinstance(v, (str, int, float, bool))
 
 
+def _setting(v: Any) -> bool:
+    """A scalar, or an array of them (robots.home)."""
+    return _scalar(v) or (isinstance(v, list) and bool(v) and all(_scalar(x) for x in v))
+
+
 def load_sweep(path: Path, mode: str | None = None) -> Sweep:
     t = read_toml(path)
     t.reject_unknown({"name", "scenarios", "seeds", "mode", "set", "vary", "per_process"})
@@ -108,12 +126,27 @@ def load_sweep(path: Path, mode: str | None = None) -> Sweep:
         raise t.fail("seeds", "must be a count >= 1 or an array of integers")
     fixed = _flatten(t.table("set").data)
     for k, v in fixed.items():
-        if not _scalar(v):
-            raise t.fail(f"set.{k}", "must be a number, string or bool")
+        if not _setting(v):
+            raise t.fail(f"set.{k}", "must be a number, string, bool or an array of them")
     vary = _flatten(t.table("vary").data)
+    linked: list[tuple[tuple[str, Value], tuple[tuple[str, Setting], ...]]] = []
     for k, v in vary.items():
-        if not isinstance(v, list) or not v or not all(_scalar(x) for x in v):
-            raise t.fail(f"vary.{k}", "must be a non-empty array of numbers, strings or bools")
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            labels = []
+            for i, level in enumerate(v):
+                sets = _flatten({kk: vv for kk, vv in level.items() if kk != "label"})
+                label = level.get("label")
+                if not isinstance(label, str) or not label or not sets:
+                    raise t.fail(f"vary.{k}[{i}]", "a linked level needs a label and at least one key")
+                if not all(_setting(x) for x in sets.values()):
+                    raise t.fail(f"vary.{k}[{i}]", "values must be numbers, strings, bools or arrays of them")
+                linked.append(((k, label), tuple(sets.items())))
+                labels.append(label)
+            if len(set(labels)) != len(labels):
+                raise t.fail(f"vary.{k}", "labels must differ")
+            vary[k] = labels
+        elif not isinstance(v, list) or not v or not all(_scalar(x) for x in v):
+            raise t.fail(f"vary.{k}", "must be a non-empty array of numbers, strings or bools, or of tables")
         if k in fixed:
             raise t.fail(f"vary.{k}", "is also under [set]")
         if k == "seed":
@@ -121,7 +154,8 @@ def load_sweep(path: Path, mode: str | None = None) -> Sweep:
     return Sweep(
         name=t.text("name", path.stem), source=path, scenarios=scenarios, seeds=seeds,
         mode=mode or t.text("mode", "zenoh", MODES), fixed=tuple(fixed.items()),
-        vary=tuple((k, tuple(v)) for k, v in vary.items()), per_process=t.whole("per_process", 1, 1))
+        vary=tuple((k, tuple(v)) for k, v in vary.items()), per_process=t.whole("per_process", 1, 1),
+        linked=tuple(linked))
 
 
 def expand(sw: Sweep) -> list[Trial]:
@@ -140,7 +174,8 @@ def scenario_data(sw: Sweep, trial: Trial) -> dict[str, Any]:
     """The base scenario's TOML data with the sweep's settings, the trial's values and seed."""
     with trial.scenario.open("rb") as fh:
         data = tomllib.load(fh)
-    for key, value in (*sw.fixed, *trial.params, ("seed", trial.seed)):
+    varied = [s for k, v in trial.params for s in sw.settings(k, v)]
+    for key, value in (*sw.fixed, *varied, ("seed", trial.seed)):
         node = data
         *path, last = key.split(".")
         for p in path:
@@ -199,9 +234,15 @@ class CellStats:
         return self.q3 - self.q1
 
 
+def trial_time(r: dict[str, Any]) -> float:
+    """s until every robot reached a target; +inf for a trial that never got there."""
+    if r.get("all_reached") in (True, "True") and r.get("time_to_all_reached_s") not in (None, ""):
+        return float(r["time_to_all_reached_s"])
+    return math.inf
+
+
 def cell_stats(rows: list[dict[str, Any]]) -> CellStats:
-    times = [float(r["time_to_all_reached_s"]) if r.get("all_reached") in (True, "True")
-             and r.get("time_to_all_reached_s") not in (None, "") else math.inf for r in rows]
+    times = [trial_time(r) for r in rows]
     coll = [sum(float(r.get(f"collisions.{k}", 0) or 0) for k in ("robot_robot", "robot_wall", "robot_obstacle"))
             for r in rows]
     return CellStats(len(rows), sum(not math.isinf(t) for t in times) / len(rows), quantile(times, 0.5),
