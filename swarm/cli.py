@@ -100,9 +100,18 @@ def _run_parsers(sub: argparse._SubParsersAction) -> None:
 
     ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
     ex.add_argument("sweep", type=Path, metavar="SWEEP.toml", help="sweep TOML (experiments/*.toml)")
-    ex.add_argument("--out", type=Path, required=True, help="output folder; a re-run resumes it")
+    ex.add_argument("--out", type=Path, help="output folder (required unless --plan); a re-run resumes it")
     ex.add_argument("--jobs", type=int, help="trials at once (default: the machine's cores)")
     ex.add_argument("--mode", choices=("zenoh", "in-process"), help="override the sweep's mode")
+    ex.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
+                    help="where trials run: the local process pool (default) or a Dask distributed scheduler "
+                         "(in-process trials; results still stream into --out)")
+    ex.add_argument("--plan", action="store_true",
+                    help="run nothing but a few pilot trials; print trials, estimated wall time, seeds needed")
+    ex.add_argument("--pilot", type=int, default=12, help="pilot trials for --plan (default 12)")
+    ex.add_argument("--detect", type=float, default=5.0, metavar="SECONDS",
+                    help="--plan: difference in median time to detect (default 5 s)")
+    ex.add_argument("--power", type=float, default=0.8, help="--plan: wanted power (default 0.8)")
     _sets(ex, "sweep")
     ex.set_defaults(func=c.experiment)
 

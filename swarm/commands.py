@@ -7,6 +7,7 @@ for OpenCV or matplotlib.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 from pathlib import Path
 
@@ -50,10 +51,19 @@ def experiment(a: argparse.Namespace) -> int:
         if isinstance(data.get("scenarios"), list):
             data["scenarios"] = [str((path.parent / n).resolve()) if isinstance(n, str) else n
                                  for n in data["scenarios"]]
-        a.out.mkdir(parents=True, exist_ok=True)
-        path = a.out / "sweep.toml"
+        folder = a.out or Path(tempfile.mkdtemp(prefix="swarm-plan-"))  # --plan needs no --out
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "sweep.toml"
         path.write_text(f"# {a.sweep} with --set {' --set '.join(a.sets)}\n" + dump_toml(data))
-    return ex.main(ex.load_sweep(path, a.mode), a.out, a.jobs)
+    sw = ex.load_sweep(path, a.mode)
+    if a.plan:
+        from swarm.plan import plan
+
+        print(plan(sw, a.out, a.pilot, a.detect, a.power, 0.05, a.jobs or os.cpu_count() or 1))
+        return 0
+    if a.out is None:
+        raise ConfigError("swarm experiment: --out is required (unless --plan)")
+    return ex.main(sw, a.out, a.jobs, a.executor)
 
 
 def compare(a: argparse.Namespace) -> int:

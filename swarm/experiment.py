@@ -5,7 +5,10 @@ Layout of the output folder:
     trials/<trial>/scenario.toml   the trial's own scenario (base + settings + seed)
     trials/<trial>/result.json     written last and atomically: a trial is finished iff it exists
     results.csv                    one row per finished trial, every summary field
-    summary.csv, summary.md        per cell: n, success rate, median and IQR of time to all reached
+    summary.csv                    per cell: n, success rate (Wilson 95 % CI), median time (bootstrap
+                                   95 % CI), IQR, collisions
+    comparisons.csv                cells differing in one key: differences, intervals, p, Holm
+    summary.md                     both tables, significant differences marked (swarm/analysis.py)
     <key>.png                      time to all reached and success rate against each varied key
 
 A re-run skips every trial with a result.json, so Ctrl-C (or a crash) loses
@@ -16,18 +19,20 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import multiprocessing as mp
 import os
 import signal
 import sys
-from collections import defaultdict
+from collections.abc import Generator
+from contextlib import closing
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from agents.config import ConfigError
+from swarm import analysis, expplot
 from swarm.progress import Progress
-from swarm.sweep import CellStats, Sweep, Trial, cell_stats, dump_toml, expand, load_sweep, row, scenario_data
+from swarm.sweep import Sweep, Trial, dump_toml, expand, load_sweep, row, scenario_data
 
 __all__ = ["load_sweep", "main", "run_sweep"]
 FRONT = ("trial", "cell", "scenario_file", "seed")
@@ -58,12 +63,16 @@ def run_trial(job: tuple[Sweep, Trial, Path]) -> tuple[Trial, dict[str, Any] | N
             summary = run(RunConfig(path, path.parent / "run", per_process=sw.per_process))
     except Exception as exc:  # one broken trial must not end the sweep; it is retried on re-run
         return trial, None, f"{exc.__class__.__name__}: {exc}"
+    return trial, save(sw, trial, out, summary), ""
+
+
+def save(sw: Sweep, trial: Trial, out: Path, summary: dict[str, Any]) -> dict[str, Any]:
     r = row(trial, summary | {"mode": sw.mode})
-    done = path.parent / "result.json"
+    done = out / "trials" / trial.folder / "result.json"
     tmp = done.with_suffix(".tmp")
     tmp.write_text(json.dumps(r) + "\n")
     tmp.replace(done)  # atomic: a result.json is always whole
-    return trial, r, ""
+    return r
 
 
 def _terminated(signum: int, frame: FrameType | None) -> None:
@@ -84,8 +93,38 @@ def finished(out: Path) -> dict[str, dict[str, Any]]:
     return got
 
 
-def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False) -> dict[str, dict[str, Any]]:
-    """Run every unfinished trial; returns every finished row by trial id."""
+def local_pool(sw: Sweep, todo: list[Trial], out: Path, jobs: int
+               ) -> Generator[tuple[Trial, dict[str, Any] | None, str], None, None]:
+    pool = mp.get_context("spawn").Pool(jobs, initializer=_worker_init)
+    try:
+        yield from pool.imap_unordered(run_trial, [(sw, t, out) for t in todo])
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
+def on_cluster(sw: Sweep, todo: list[Trial], out: Path, executor: str
+               ) -> Generator[tuple[Trial, dict[str, Any] | None, str], None, None]:
+    from swarm import cluster
+
+    if sw.mode != "in-process":
+        raise ConfigError(f"{sw.source}: mode: a cluster runs in-process trials only (use --mode in-process)")
+    jobs = [(t, prepare(sw, t, out).read_text()) for t in todo]
+    with closing(cluster.stream(executor, jobs)) as results:
+        for trial, summary, err in results:
+            yield trial, (save(sw, trial, out, summary) if summary is not None else None), err
+
+
+def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False,
+              executor: str = "local") -> dict[str, dict[str, Any]]:
+    """Run every unfinished trial on the local pool or a cluster; returns every finished row by trial id."""
+    if executor != "local":
+        from swarm.cluster import address
+
+        address(executor)  # a malformed --executor fails before anything runs
     out.mkdir(parents=True, exist_ok=True)
     trials = expand(sw)
     rows = finished(out)
@@ -93,12 +132,13 @@ def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
     failed, ran = 0, 0
     if not quiet:
+        where = f"{jobs} at once" if executor == "local" else f"on {executor}"
         print(f"{sw.name}: {len(trials)} trials, {len(trials) - len(todo)} already done, {sw.mode} mode, "
-              f"{jobs} at once", file=sys.stderr)
+              f"{where}", file=sys.stderr)
     bar = None if quiet else Progress(len(trials), "trials", sw.name)
-    pool = mp.get_context("spawn").Pool(jobs, initializer=_worker_init)
+    results = local_pool(sw, todo, out, jobs) if executor == "local" else on_cluster(sw, todo, out, executor)
     try:
-        for trial, r, err in pool.imap_unordered(run_trial, [(sw, t, out) for t in todo]):
+        for trial, r, err in results:
             ran += 1
             if r is None:
                 failed += 1
@@ -107,15 +147,12 @@ def run_sweep(sw: Sweep, out: Path, jobs: int | None = None, quiet: bool = False
                 rows[trial.ident] = r
             if bar is not None:
                 bar.update(len(trials) - len(todo) + ran, f"{failed} failed" if failed else "")
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
     finally:
-        pool.join()
+        results.close()  # stops the pool or cancels the cluster's tasks, also on Ctrl-C
         if bar is not None:
             bar.close(f"{failed} failed" if failed else "")
-        # A trial that wrote its result.json while we were interrupted is finished too.
+        # A pool worker writes its result.json before the parent hears of it: on Ctrl-C
+        # the files on disk are the record, so results.csv lists every one of them.
         rows = finished(out) | rows
         report(sw, out, rows)
     return rows
@@ -129,105 +166,42 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         w.writerows(rows)
 
 
-def _fmt(x: float) -> str:
-    return "-" if math.isinf(x) or math.isnan(x) else f"{x:.1f}"
-
-
-def report(sw: Sweep, out: Path, rows: dict[str, dict[str, Any]]) -> list[tuple[str, CellStats]]:
-    """results.csv, summary.csv/.md and the plots, from whatever is finished."""
-    order = {t.ident: i for i, t in enumerate(expand(sw))}
+def report(sw: Sweep, out: Path, rows: dict[str, dict[str, Any]]) -> list[analysis.Cell]:
+    """results.csv, summary.csv, comparisons.csv, summary.md and the plots, from whatever is finished."""
+    trials = expand(sw)
+    order = {t.ident: i for i, t in enumerate(trials)}
     ordered = sorted((r for r in rows.values() if r["trial"] in order), key=lambda r: order[r["trial"]])
     if not ordered:
         return []
     write_csv(out / "results.csv", ordered)
-    cells: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for r in ordered:
-        cells[r["cell"]].append(r)
-    stats = [(c, cell_stats(rs)) for c, rs in cells.items()]
+    found = analysis.cells(sw, rows)
+    comps = analysis.comparisons(sw, found)
     keys = [k for k, _ in sw.vary]
-    head = ["scenario", *keys, "n", "success", "median_s", "q1_s", "q3_s", "iqr_s", "collisions"]
-    table = []
-    for c, st in stats:
-        first = cells[c][0]
-        table.append([first["scenario_file"], *(first[k] for k in keys), st.n, f"{st.success:.2f}",
-                      _fmt(st.median), _fmt(st.q1), _fmt(st.q3), _fmt(st.iqr), f"{st.collisions:.2f}"])
     with (out / "summary.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(head)
-        w.writerows(table)
-    md = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    md += ["| " + " | ".join(map(str, t)) + " |" for t in table]
-    (out / "summary.md").write_text("\n".join(md) + "\n")
-    plots(sw, out, cells)
-    return stats
-
-
-def plots(sw: Sweep, out: Path, cells: dict[str, list[dict[str, Any]]]) -> list[Path]:
-    """Per varied key: median time to all reached with the IQR as a band, one panel per
-    scenario, one line per value of the next varied key; below it the success rate."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keys = [k for k, _ in sw.vary]
-    values = dict(sw.vary)
-    scen = [s.stem for s in sw.scenarios]
-    made = []
-    for key in keys:
-        other = next((k for k in keys if k != key), None)
-        groups = values[other] if other else (None,)
-        xs = values[key]
-        fig, axes = plt.subplots(2, len(scen), figsize=(3.6 * len(scen) + 1, 6.4), squeeze=False,
-                                 sharex=True)
-        for col, sname in enumerate(scen):
-            top, bottom = axes[0][col], axes[1][col]
-            for g in groups:
-                med, lo, hi, succ = [], [], [], []
-                for x in xs:
-                    rs = [r for rs in cells.values() for r in rs if r["scenario_file"] == sname
-                          and r.get(key) == x and (other is None or r.get(other) == g)]
-                    st = cell_stats(rs) if rs else None
-                    med.append(st.median if st and not math.isinf(st.median) else math.nan)
-                    lo.append(st.q1 if st and not math.isinf(st.q1) else math.nan)
-                    hi.append(st.q3 if st and not math.isinf(st.q3) else math.nan)
-                    succ.append(st.success if st else math.nan)
-                pos = list(range(len(xs)))
-                label = f"{other}={g}" if other else None
-                (line,) = top.plot(pos, med, "o-", label=label)
-                top.fill_between(pos, lo, hi, color=line.get_color(), alpha=0.2)
-                bottom.plot(pos, succ, "s--", color=line.get_color())
-            top.set_title(sname, fontsize=9)
-            bottom.set_xticks(list(range(len(xs))), [str(x) for x in xs])
-            bottom.set_xlabel(key)
-            bottom.set_ylim(-0.05, 1.05)
-            top.grid(alpha=0.3)
-            bottom.grid(alpha=0.3)
-        axes[0][0].set_ylabel("time to all reached [s]\nmedian, IQR band")
-        axes[1][0].set_ylabel("success rate")
-        if other:
-            axes[0][0].legend(fontsize=7)
-        fig.suptitle(f"{sw.name}: against {key}")
-        fig.tight_layout()
-        path = out / f"{key.replace('.', '_')}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        made.append(path)
-    return made
+        w.writerow(["scenario", *keys, *analysis.CELL_HEAD])
+        w.writerows([c.scenario, *(v for _, v in c.params), *analysis.cell_row(c)] for c in found)
+    with (out / "comparisons.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(analysis.COMPARE_HEAD)
+        w.writerows(analysis.compare_row(c) for c in comps)
+    (out / "summary.md").write_text(analysis.summary_md(sw, found, comps, len(trials)))
+    expplot.plots(sw, out, ordered)
+    return found
 
 
 def _interrupt(*_: object) -> None:
     raise KeyboardInterrupt
 
 
-def main(sw: Sweep, out: Path, jobs: int | None) -> int:
+def main(sw: Sweep, out: Path, jobs: int | None, executor: str = "local") -> int:
     # Installed explicitly: a process started in the background by a shell without job
     # control inherits SIGINT ignored, and Ctrl-C or a supervisor's SIGTERM must still
     # stop the sweep cleanly, keeping every finished trial.
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        rows = run_sweep(sw, out, jobs)
+        rows = run_sweep(sw, out, jobs, executor=executor)
     except KeyboardInterrupt:
         print(f"swarm experiment: interrupted; finished trials are kept in {out}, re-run to resume",
               file=sys.stderr)

@@ -40,6 +40,11 @@ def _median(x: np.ndarray, axis: int = -1) -> np.ndarray:
     return np.median(x, axis=axis)
 
 
+def median(times: Sequence[float]) -> float:
+    """Median time, +inf when more than half never got there."""
+    return _back(float(np.median(_finite(times))))
+
+
 def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
     """Wilson score interval of a success rate k/n."""
     if n == 0:
@@ -89,7 +94,10 @@ def compare(a: dict[int, float], b: dict[int, float], seed: int, confidence: flo
     xb = _finite([b[s] for s in order] if order else list(b.values()))
     est = float(np.median(xb) - np.median(xa))
     rng = np.random.default_rng(seed)
-    if len(xa) < 2 or len(xb) < 2 or np.all(np.concatenate([xa, xb]) == xa[0]):
+    if min(np.median(xa), np.median(xb)) > HUGE:  # both medians never reached: nothing to measure
+        est = low = high = math.nan
+        p_time = 1.0
+    elif len(xa) < 2 or len(xb) < 2 or np.all(np.concatenate([xa, xb]) == xa[0]):
         low = high = est
         p_time = 1.0
     else:

@@ -37,7 +37,7 @@ from typing import Any
 
 import tomli_w
 
-from agents.config import ConfigError, read_toml
+from agents.config import ConfigError, Table, read_toml
 
 MODES = ("zenoh", "in-process")
 Value = str | int | float | bool
@@ -116,14 +116,7 @@ def load_sweep(path: Path, mode: str | None = None) -> Sweep:
     for s in scenarios:
         if not s.is_file():
             raise t.fail("scenarios", f"no such file {s}")
-    seeds_v = t.data.get("seeds", 1)
-    if isinstance(seeds_v, int) and not isinstance(seeds_v, bool) and seeds_v >= 1:
-        seeds = tuple(range(1, seeds_v + 1))
-    elif isinstance(seeds_v, list) and seeds_v and all(isinstance(x, int) and not isinstance(x, bool)
-                                                       for x in seeds_v):
-        seeds = tuple(seeds_v)
-    else:
-        raise t.fail("seeds", "must be a count >= 1 or an array of integers")
+    seeds = _seeds(t)
     fixed = _flatten(t.table("set").data)
     for k, v in fixed.items():
         if not _setting(v):
@@ -132,19 +125,9 @@ def load_sweep(path: Path, mode: str | None = None) -> Sweep:
     linked: list[tuple[tuple[str, Value], tuple[tuple[str, Setting], ...]]] = []
     for k, v in vary.items():
         if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            labels = []
-            for i, level in enumerate(v):
-                sets = _flatten({kk: vv for kk, vv in level.items() if kk != "label"})
-                label = level.get("label")
-                if not isinstance(label, str) or not label or not sets:
-                    raise t.fail(f"vary.{k}[{i}]", "a linked level needs a label and at least one key")
-                if not all(_setting(x) for x in sets.values()):
-                    raise t.fail(f"vary.{k}[{i}]", "values must be numbers, strings, bools or arrays of them")
-                linked.append(((k, label), tuple(sets.items())))
-                labels.append(label)
-            if len(set(labels)) != len(labels):
-                raise t.fail(f"vary.{k}", "labels must differ")
-            vary[k] = labels
+            levels = _linked(t, k, v)
+            linked += [((k, label), sets) for label, sets in levels]
+            vary[k] = [label for label, _ in levels]
         elif not isinstance(v, list) or not v or not all(_scalar(x) for x in v):
             raise t.fail(f"vary.{k}", "must be a non-empty array of numbers, strings or bools, or of tables")
         if k in fixed:
@@ -156,6 +139,31 @@ def load_sweep(path: Path, mode: str | None = None) -> Sweep:
         mode=mode or t.text("mode", "zenoh", MODES), fixed=tuple(fixed.items()),
         vary=tuple((k, tuple(v)) for k, v in vary.items()), per_process=t.whole("per_process", 1, 1),
         linked=tuple(linked))
+
+
+def _seeds(t: Table) -> tuple[int, ...]:
+    v = t.data.get("seeds", 1)
+    if isinstance(v, int) and not isinstance(v, bool) and v >= 1:
+        return tuple(range(1, v + 1))
+    if isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+        return tuple(v)
+    raise t.fail("seeds", "must be a count >= 1 or an array of integers")
+
+
+def _linked(t: Table, key: str, levels: list[dict[str, Any]]) -> list[tuple[str, tuple[tuple[str, Setting], ...]]]:
+    """A linked factor's levels: (label, the settings it makes)."""
+    out = []
+    for i, level in enumerate(levels):
+        sets = _flatten({kk: vv for kk, vv in level.items() if kk != "label"})
+        label = level.get("label")
+        if not isinstance(label, str) or not label or not sets:
+            raise t.fail(f"vary.{key}[{i}]", "a linked level needs a label and at least one key")
+        if not all(_setting(x) for x in sets.values()):
+            raise t.fail(f"vary.{key}[{i}]", "values must be numbers, strings, bools or arrays of them")
+        out.append((label, tuple(sets.items())))
+    if len({label for label, _ in out}) != len(out):
+        raise t.fail(f"vary.{key}", "labels must differ")
+    return out
 
 
 def expand(sw: Sweep) -> list[Trial]:

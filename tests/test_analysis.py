@@ -1,0 +1,103 @@
+"""A sweep's report from made-up results (no simulation): linked factors, the
+cell table, which comparisons come out significant, and readable plots."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from swarmkit import SCENARIOS
+
+from agents.config import ConfigError
+from swarm import analysis, plan
+from swarm.experiment import report
+from swarm.sweep import expand, load_sweep, scenario_data
+
+SWEEP = f"""
+name = "made-up"
+scenarios = ["{SCENARIOS / 'paper-1-one-target.toml'}"]
+seeds = 40
+mode = "in-process"
+[set]
+robots.home = [0.0, 0.0, 60.0, 50.0]
+[vary]
+topology = [{{ label = "global", sharing.topology = "global" }},
+            {{ label = "radius-30", sharing.topology = "radius", sharing.radius = 30.0 }},
+            {{ label = "none", sharing.topology = "none" }}]
+sharing.loss = [0.0, 0.5]
+"""
+
+
+def _sweep(tmp: Path, text: str = SWEEP):
+    p = tmp / "sweep.toml"
+    p.write_text(text)
+    return load_sweep(p)
+
+
+def test_a_linked_factor_sets_every_key_of_its_level(tmp_path):
+    sw = _sweep(tmp_path)
+    trials = expand(sw)
+    assert len(trials) == 3 * 2 * 40
+    t = next(t for t in trials if dict(t.params)["topology"] == "radius-30")
+    data = scenario_data(sw, t)
+    assert data["sharing"]["topology"] == "radius" and data["sharing"]["radius"] == 30.0
+    assert data["robots"]["home"] == [0.0, 0.0, 60.0, 50.0]
+    assert t.cell == "paper-1-one-target|topology=radius-30|sharing.loss=0.0"
+    bad = SWEEP.replace('label = "none", ', "")
+    with pytest.raises(ConfigError, match=r"vary.topology\[2\].*label"):
+        _sweep(tmp_path, bad)
+
+
+def _rows(sw, slow_level: str, never_level: str) -> dict[str, dict]:
+    """Times ~ gamma around 40 s, the same per seed in every cell (paired by seed);
+    `slow_level` 12 s slower, `never_level` reaching its targets in none of its trials."""
+    rng = np.random.default_rng(0)
+    base = {s: float(v) for s, v in zip(sw.seeds, rng.gamma(6.0, 7.0, len(sw.seeds)), strict=True)}
+    rows = {}
+    for t in expand(sw):
+        p = dict(t.params)
+        time = base[t.seed] + rng.normal(0, 1.5) + (12.0 if p["topology"] == slow_level else 0.0)
+        never = p["topology"] == never_level and p["sharing.loss"] == 0.5
+        rows[t.ident] = {"trial": t.ident, "cell": t.cell, "scenario_file": t.scenario.stem, "seed": t.seed,
+                         **p, "all_reached": not never, "time_to_all_reached_s": time, "wall_time_s": 1.0,
+                         "collisions.robot_robot": 0}
+    return rows
+
+
+def test_the_report_finds_the_planted_difference_and_only_it(tmp_path):
+    sw = _sweep(tmp_path)
+    rows = _rows(sw, slow_level="radius-30", never_level="none")
+    cells = report(sw, tmp_path, rows)
+    assert [c.n for c in cells] == [40] * 6
+    never = next(c for c in cells if dict(c.params) == {"topology": "none", "sharing.loss": 0.5})
+    assert never.success == 0.0 and never.median == math.inf and never.success_ci[1] < 0.1
+    comps = analysis.comparisons(sw, cells)
+    assert len(comps) == plan.comparisons(sw) == 2 * 2 + 1 * 3
+    sig = {(c.key, c.level, dict(c.at).get("sharing.loss", dict(c.at).get("topology")))
+           for c in comps if c.time_significant}
+    # radius-30 is 12 s slower at both losses; none at loss 0.5 never arrives (time and success);
+    # loss itself changes nothing where the topology is global or radius-30.
+    assert sig == {("topology", "radius-30", 0.0), ("topology", "radius-30", 0.5), ("topology", "none", 0.5),
+                   ("sharing.loss", 0.5, "none")}
+    radius = next(c for c in comps if c.level == "radius-30" and dict(c.at)["sharing.loss"] == 0.0)
+    assert radius.diff.paired and radius.diff.low < 12.0 < radius.diff.high
+    assert {c.level for c in comps if c.success_significant} == {"none", 0.5}
+    md = (tmp_path / "summary.md").read_text()
+    assert "| paper-1-one-target | none | 0.5 | 40 | 0.00 [0.00, 0.09] | never" in md
+    assert "**4** significant" in md  # the four above; the two success ones are among them
+    header = (tmp_path / "comparisons.csv").read_text().splitlines()[0]
+    assert header.startswith("scenario,key,reference,level,at,n_ref,n,paired,d_median_s")
+    for png in ("topology.png", "sharing_loss.png"):
+        assert (tmp_path / png).stat().st_size > 10_000
+
+
+def test_pilot_covers_every_level(tmp_path):
+    sw = _sweep(tmp_path)
+    picked = plan.pilot_trials(sw, 12)
+    assert len(picked) >= 12
+    assert {dict(t.params)["topology"] for t in picked} == {"global", "radius-30", "none"}
+    assert {dict(t.params)["sharing.loss"] for t in picked} == {0.0, 0.5}
+    assert len({t.cell for t in picked}) == 3 and all(len([u for u in picked if u.cell == t.cell]) >= 2
+                                                      for t in picked)
