@@ -101,3 +101,29 @@ def test_pilot_covers_every_level(tmp_path):
     assert {dict(t.params)["sharing.loss"] for t in picked} == {0.0, 0.5}
     assert len({t.cell for t in picked}) == 3 and all(len([u for u in picked if u.cell == t.cell]) >= 2
                                                       for t in picked)
+
+
+def test_plan_prints_trials_time_and_seeds_needed(tmp_path):
+    import subprocess
+
+    from swarm.launch import swarm_cmd
+
+    p = tmp_path / "plan.toml"
+    p.write_text(f"""
+name = "plan"
+scenarios = ["{SCENARIOS / 'paper-1-one-target.toml'}"]
+seeds = 30
+mode = "in-process"
+[set]
+time_limit = 80.0
+[vary]
+sharing.loss = [0.0, 0.5]
+""")
+    got = subprocess.run(swarm_cmd("experiment", str(p), "--plan", "--pilot", "4", "--jobs", "2", "--detect", "8"),
+                         capture_output=True, text=True, timeout=240, check=False)
+    assert got.returncode == 0, got.stderr
+    out = got.stdout
+    assert "60 trials = 1 scenario(s) x 2 sharing.loss x 30 seeds" in out
+    assert "pilot: 4 trials run" in out and "estimated wall time here: " in out
+    assert "to detect a 8 s shift in median time with power 0.8" in out and "over the sweep's 1 comparisons" in out
+    assert not (tmp_path / "trials").exists()  # a plan runs nothing of the sweep's own

@@ -134,7 +134,8 @@ def test_small_sweep_in_both_modes_gives_the_same_results(tmp_path):
         assert [r["sharing.topology"] for r in rows] == ["global", "ring"]
         assert {r["mode"] for r in rows} == {mode}
         by_mode[mode] = [{k: r[k] for k in ("reach_time_s", "path_length_cm", "gbest.gbest_lost")} for r in rows]
-        assert (out / "summary.md").read_text().count("paper-1-one-target") == 2
+        cells = (out / "summary.md").read_text().split("## Comparisons")[0]
+        assert cells.count("| paper-1-one-target |") == 2  # one row per cell
         assert (out / "sharing_topology.png").stat().st_size > 10_000
     assert by_mode["in-process"] == by_mode["zenoh"]
 
