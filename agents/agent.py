@@ -8,7 +8,7 @@ an agent cannot tell simulation from hardware or one transport from another.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from agents import const, laws
 from agents.claims import ClaimRules, check_claim, consensus
@@ -53,11 +53,14 @@ class AgentCore:
         self.pending: list[GBest] = []  # claims stamped after the newest frame we have
         self.claims_rejected = 0
         self.last_rejection = ""
+        # Targets whose gBest came unchecked from joining: the first checked claim
+        # replaces it, better or not, and frames that contradict it drop it.
+        self.provisional: set[int] = set()
 
     def on_gbest(self, msg: GBest) -> None:
         """A claim from the bus: taken only if it beats what we know and the frames
         bear it out (agents.claims); one from a frame we have not seen yet waits for it."""
-        better = self._better(msg, self.gbest.get(msg.target))
+        better = msg.target in self.provisional or self._better(msg, self.gbest.get(msg.target))
         if not better and not self.hears_all:
             return  # nothing to gain from checking it: a flood costs only the comparison
         if msg.stamp > self.newest:
@@ -75,13 +78,29 @@ class AgentCore:
             self.heard.append(msg)
         if better:
             self.gbest[msg.target] = msg
+            self.provisional.discard(msg.target)
 
     def adopt(self, claims: list[GBest]) -> None:
         """gBest fetched on joining: too old to check against frames we never saw,
-        so the claim most answerers agree on is taken."""
+        so the claim most answerers agree on is taken, one vote per robot, and held
+        as provisional until frames can speak to it (`_recheck`)."""
         for msg in consensus(claims).values():
             if self._better(msg, self.gbest.get(msg.target)):
                 self.gbest[msg.target] = msg
+                self.provisional.add(msg.target)
+
+    def _recheck(self, frame: Frame) -> None:
+        """An adopted claim whose fitness is not its distance to the target's centre
+        (as this frame shows it, for a target that has not moved) is dropped."""
+        for t in list(self.provisional):
+            g, centre = self.gbest.get(t), self.centres.get(t)
+            if g is None or centre is None:
+                continue
+            if abs(laws.distance((g.x, g.y), centre) - g.fitness) > self.rules.fitness_tol:
+                self.claims_rejected += 1
+                self.last_rejection = f"adopted gBest for target {t} disagrees with the frame"
+                del self.gbest[t]
+                self.provisional.discard(t)
 
     def _better(self, a: GBest, b: GBest | None) -> bool:
         """A claim's position judged against where its target is now (it may have
@@ -102,6 +121,8 @@ class AgentCore:
         self.centres = {t.target: (t.x, t.y) for t in frame.targets}
         view = self.sight.see(frame)
         self.newest = frame.stamp
+        if self.provisional:
+            self._recheck(frame)
         if self.pending:
             due = [c for c in self.pending if c.stamp <= frame.stamp]
             self.pending = [c for c in self.pending if c.stamp > frame.stamp]
@@ -120,7 +141,9 @@ class AgentCore:
         d = self.controller.step(obs)
         claim = d.claim
         if claim is not None:
+            claim = replace(claim, step=frame.seq)  # the step rule (agents/sharing.py) keys on it
             self.gbest[claim.target] = claim
+            self.provisional.discard(claim.target)
         left, right = laws.clamp_wheels(d.left, d.right, self.cfg.controller.v_max)
         self.steps += 1
         return Outbox(WheelCommand(self.robot, frame.seq, left, right), claim)

@@ -16,10 +16,9 @@ import queue
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import zenoh
 
@@ -32,7 +31,10 @@ from agents.const import (
     ROUTER_ACCEPT_PENDING,
     ROUTER_ACCEPT_TIMEOUT_MS,
 )
-from agents.messages import BadMessage, Limits
+from agents.runtime import Drops
+
+__all__ = ["Drops", "Inbox", "Stop", "fetch", "open_session", "session_for", "size_filter",
+           "zenoh_config"]  # Drops: its old home
 
 log = logging.getLogger(__name__)
 
@@ -87,34 +89,6 @@ def open_session(cfg: ZenohConfig) -> zenoh.Session:
             log.warning("login as %s failed (%s); retrying in %.2f s", cfg.user, exc, pause)
             time.sleep(pause)
     raise AssertionError("unreachable")
-
-
-M = TypeVar("M")
-
-
-@dataclass
-class Drops:
-    """Messages dropped per key, each key's first reason logged once."""
-
-    counts: dict[str, int] = field(default_factory=dict)
-    reasons: dict[str, str] = field(default_factory=dict)
-
-    def add(self, key: str, reason: str) -> None:
-        if key not in self.counts:
-            self.reasons[key] = reason
-            log.warning("dropping message on %s: %s (logged once per key)", key, reason)
-        self.counts[key] = self.counts.get(key, 0) + 1
-
-    def total(self) -> int:
-        return sum(self.counts.values())
-
-    def decode(self, key: str, payload: bytes, decoder: Callable[[bytes, Limits | None], M],
-               limits: Limits | None) -> M | None:
-        try:
-            return decoder(payload, limits)
-        except BadMessage as exc:
-            self.add(key, str(exc))
-            return None
 
 
 class Inbox:

@@ -3,7 +3,9 @@
     swarm/frame               pose source -> all   every robot's pose and the target areas, one camera frame
     swarm/sensors/<robot>     robot body  -> agent left/front/right bits, reflex flag, last command applied
     swarm/cmd/<robot>         agent       -> body  wheel speeds with a sequence number
-    swarm/gbest/<target>      agent      <-> agent the best position known for a target (put + queryable)
+    swarm/gbest/<target>      agent      <-> agent a claim of a best position for a target (put)
+    swarm/known/<robot>       agent       -> joiner the gBest that robot's agent holds (queryable, one vote)
+    swarm/end                 world       -> all   the run is over (agents and `swarm run` then exit)
     swarm/stats/<process>     any process -> all   dropped-message counters (put + queryable)
     swarm/alive/<role>/<id>   liveliness tokens: agent/<robot>, world/0, tracker/0, gateway/0
 """
@@ -18,6 +20,8 @@ FRAME: Final = f"{ROOT}/frame"
 SENSORS_ALL: Final = f"{ROOT}/sensors/*"
 CMD_ALL: Final = f"{ROOT}/cmd/*"
 GBEST_ALL: Final = f"{ROOT}/gbest/*"
+KNOWN_ALL: Final = f"{ROOT}/known/*"
+END: Final = f"{ROOT}/end"
 STATS_ALL: Final = f"{ROOT}/stats/**"
 ALIVE_ALL: Final = f"{ROOT}/alive/**"
 ALIVE_AGENTS: Final = f"{ROOT}/alive/agent/*"
@@ -38,6 +42,10 @@ def cmd_key(robot: int) -> str:
 
 def gbest_key(target: int) -> str:
     return f"{ROOT}/gbest/{target}"
+
+
+def known_key(robot: int) -> str:
+    return f"{ROOT}/known/{robot}"
 
 
 def stats_key(role: str, ident: int | str) -> str:

@@ -18,7 +18,7 @@ import msgpack
 
 from agents import const
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: GBest.step, Frame.epoch
 SENSOR_BITS_MAX = const.SENSOR_LEFT | const.SENSOR_FRONT | const.SENSOR_RIGHT
 # Stamps are seconds of simulated or wall time: never negative, and 2**32 s (year
 # 2106 as Unix time) is past any run. Beyond them a value can only be forged or
@@ -183,8 +183,14 @@ class Target:
 class Frame:
     """One overhead frame: every robot's last pose and the target areas.
 
-    `seq` counts frames; `stamp` is the frame's time (s). A pose whose own stamp
-    is older than the frame's was not seen in this frame: it is ageing.
+    `seq`: the frame's number within its epoch, +1 per frame (the world's step k;
+    the tracker's camera frames). `stamp`: the pose source's clock (s): simulated
+    time in the world; for the tracker a video file's own clock (frame index / fps)
+    or a live camera's arrival time (Unix s); every pose stamp is on the same clock.
+    A pose whose stamp is older than the frame's was not seen in this frame: it is
+    ageing. `epoch`: which run of the pose source this is (its start time in ns, so
+    it only grows); within one epoch seq and stamp both advance, and a frame that
+    does not is a replay (agents drop it).
     """
 
     KIND: ClassVar[str] = "frame"
@@ -192,9 +198,10 @@ class Frame:
     stamp: float
     poses: tuple[Pose, ...]
     targets: tuple[Target, ...]
+    epoch: int = 0
 
     def encode(self) -> bytes:
-        return _pack({"seq": self.seq, "stamp": self.stamp,
+        return _pack({"seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
                       "poses": [p.row() for p in self.poses],
                       "targets": [t.row() for t in self.targets]})
 
@@ -205,10 +212,18 @@ class Frame:
         targets = tuple(Target.from_row(r, limits) for r in _list(_field(o, "targets"), "targets"))
         if len({p.robot for p in poses}) != len(poses):
             raise BadMessage("a robot appears twice in one frame")
-        m = cls(_seq(_field(o, "seq")), _stamp(_field(o, "stamp")), poses, targets)
+        m = cls(_seq(_field(o, "seq")), _stamp(_field(o, "stamp")), poses, targets,
+                _int(_field(o, "epoch"), "epoch"))
         if any(p.stamp > m.stamp for p in poses):
             raise BadMessage("a pose is stamped after its frame")
         return m
+
+    def advances(self, epoch: int, seq: int, stamp: float) -> bool:
+        """Whether this frame is newer than the last one taken, (epoch, seq, stamp):
+        a later epoch, or the same epoch with both seq and stamp moved on."""
+        if self.epoch != epoch:
+            return self.epoch > epoch
+        return self.seq > seq and self.stamp > stamp
 
     def pose(self, robot: int) -> Pose | None:
         for p in self.poses:
@@ -219,8 +234,16 @@ class Frame:
 
 @dataclass(frozen=True)
 class SensorReport:
-    """What a robot reports: sensor bits (left 4, front 2, right 1), whether its
-    reflex overrides the host, and the sequence number of the last command it applied."""
+    """What a robot's body reports, on its own sensors key.
+
+    `bits`: the three proximity sensors, bit 2 left, bit 1 front, bit 0 right
+    (agents.const.SENSOR_*). `reflex`: the body is running its Table 1 reflex in
+    place of the host's command now, i.e. a sensor fires and a fresh command is
+    being applied (a stopped robot runs no reflex). `seq`: the seq of the last
+    command the body applied (0 before any). `stamp`: when the bits were read, on
+    the pose source's clock where there is one (the world's simulated time), else
+    the reporting process's monotonic clock (the gateway) - agents use only bits.
+    """
 
     KIND: ClassVar[str] = "sensors"
     robot: int
@@ -273,8 +296,11 @@ class WheelCommand:
 
 @dataclass(frozen=True)
 class GBest:
-    """A claim: `robot` was at (x, y) at `stamp` with `fitness` (its distance to
-    the centre of `target`, cm; lower is better)."""
+    """A claim: `robot` held its pBest (x, y) (cm) for `target` with `fitness` (the
+    distance from (x, y) to the target's centre at `stamp`, cm; lower is better).
+    `stamp` is the frame time the claim was made at, `step` that frame's seq: a
+    claim made at step k is applied by every receiver before step k + 1 at the
+    earliest, whatever order the network delivers it in (agents/sharing.py)."""
 
     KIND: ClassVar[str] = "gbest"
     target: int
@@ -283,17 +309,19 @@ class GBest:
     x: float
     y: float
     stamp: float
+    step: int = -1  # set by the agent core from its frame; -1 (not sendable) until then
 
     def encode(self) -> bytes:
         return _pack({"target": self.target, "robot": self.robot, "fitness": self.fitness,
-                      "x": self.x, "y": self.y, "stamp": self.stamp})
+                      "x": self.x, "y": self.y, "stamp": self.stamp, "step": self.step})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> GBest:
         o = _unpack(data, cls.KIND)
         m = cls(_int(_field(o, "target"), "target"), _int(_field(o, "robot"), "robot"),
                 _num(_field(o, "fitness"), "fitness"), _num(_field(o, "x"), "x"),
-                _num(_field(o, "y"), "y"), _stamp(_field(o, "stamp")))
+                _num(_field(o, "y"), "y"), _stamp(_field(o, "stamp")),
+                _int(_field(o, "step"), "step", 0, SEQ_MAX))
         if m.fitness < 0:
             raise BadMessage(f"fitness {m.fitness} is negative")
         if limits:
@@ -313,7 +341,9 @@ class GBest:
 
 @dataclass(frozen=True)
 class Stats:
-    """A process's counters: messages dropped per key and named figures."""
+    """A process's counters, on its own stats key (the key, not `process`, says who
+    sent it). `dropped`: messages refused per key since start. `figures`: named
+    counters since start; every agent, alone or hosted, publishes agents.node.AGENT_FIGURES."""
 
     KIND: ClassVar[str] = "stats"
     process: str
@@ -336,3 +366,23 @@ class Stats:
             raise BadMessage(f"more than {STATS_ENTRIES_MAX} entries in a stats map")
         return cls(process, {str(k): _int(v, f"dropped[{k}]", 0, SEQ_MAX) for k, v in dropped.items()},
                    {str(k): _num(v, f"figures[{k}]", -FIGURE_MAX, FIGURE_MAX) for k, v in figures.items()})
+
+
+@dataclass(frozen=True)
+class RunEnd:
+    """The world's last word on keys.END: why the run ended, at `stamp` (simulated s)."""
+
+    KIND: ClassVar[str] = "end"
+    reason: str
+    stamp: float
+
+    def encode(self) -> bytes:
+        return _pack({"reason": self.reason, "stamp": self.stamp})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> RunEnd:
+        o = _unpack(data, cls.KIND)
+        reason = _field(o, "reason")
+        if not isinstance(reason, str):
+            raise BadMessage("reason is not a string")
+        return cls(reason, _stamp(_field(o, "stamp")))

@@ -1,27 +1,36 @@
-"""The agent process: subscribe, step, publish. One per robot.
+"""One robot's agent as an I/O-free node: samples in, puts out (agents/runtime.py).
 
 Reads the frame, its own sensor report and every gBest claim; answers each
-frame with one wheel command; publishes a gBest claim when its pBest beats the
-best it knows; answers gets for the gBest it knows, so a late joiner can catch
-up without anyone owning gBest.
+frame with one wheel command; puts a gBest claim (before the command) when its
+pBest beats the best it knows; answers gets on its own `known` key with the
+gBest it holds, so a late joiner can catch up without anyone owning gBest.
+The same object runs alone in a process, hosted by the hundred
+(`swarm agent --ids`), and in the in-process mode.
 """
 
 from __future__ import annotations
 
 import logging
-import time
-
-import zenoh
+from collections.abc import Callable
 
 from agents import keys
 from agents.agent import AgentCore
-from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
-from agents.messages import Frame, GBest, Limits, SensorReport, Stats
+from agents.messages import BadMessage, Frame, GBest, Limits, RunEnd, SensorReport, Stats
+from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
 from agents.sharing import Edge
+from agents.sight import SharedSight
 
 log = logging.getLogger(__name__)
+
+# Every agent's stats figures, alone or hosted (the edge adds its gbest_* ones).
+AGENT_FIGURES = ("steps", "stale_frames", "replayed_frames", "generation", "gbest_at_join", "peers_alive",
+                 "peers_lost", "claims_rejected")
+STATS_OWN = keys.stats_key(keys.ROLE_AGENT, "*")  # one get serves every agent of a process
+# The last frame decoded in this process, so a host's hundred agents decode it once:
+# every runner hands them the same bytes object. [payload, limits, frame or error]
+_FRAME_CACHE: list[object] = [None, None, None]
 
 
 def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBest | None:
@@ -33,122 +42,175 @@ def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBes
     return msg
 
 
-class AgentNode:
-    def __init__(self, cfg: AgentConfig) -> None:
+class AgentNode(NodeBase):
+    def __init__(self, cfg: AgentConfig, stay: bool = False, shared: Drops | None = None,
+                 sight: SharedSight | None = None) -> None:
+        """`shared`: a host's one Drops, reported by its first agent (so sums stay true);
+        `sight`: the frame view a host's agents share (agents/sight.py)."""
         self.cfg = cfg
-        self.core = AgentCore(cfg)
+        self.robot = cfg.robot
+        self.core = AgentCore(cfg, sight=sight)
         self.edge = Edge(cfg.sharing, cfg.robot, cfg.limits.robots, cfg.seed)  # topology and faults
-        self.drops = Drops()
+        self.drops = shared if shared is not None else Drops()
+        self.report_drops = shared is None
         self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
-        # Replaced whole, never mutated, so zenoh's query threads read it without a lock.
-        self._gbest_replies: dict[str, bytes] = {}
-        self.gbest_at_join = 0
+        self.stay = stay  # keep running after the world announces the end of the run
         self.generation = 1  # how many agents for this robot have run, as the swarm remembers it
+        self.gbest_at_join = 0
         self.peers: set[str] = set()
         self.peers_lost = 0
+        self.replayed = 0
+        self.last = (-1, -1, float("-inf"))  # (epoch, seq, stamp) of the newest frame taken
+        self.votes: dict[tuple[int, int], GBest] = {}  # (answering robot, target) -> its claim
+        self.joining = {keys.KNOWN_ALL, STATS_OWN}
+        self.stats_at = NEVER
+        self.ended = False
 
-    def stats(self) -> Stats:
-        return Stats(self.name, dict(self.drops.counts),
-                     {"steps": self.core.steps, "stale_frames": self.core.stale_frames,
-                      "generation": self.generation, "gbest_at_join": self.gbest_at_join,
-                      "peers_alive": len(self.peers), "peers_lost": self.peers_lost,
-                      "claims_rejected": self.core.claims_rejected, **self.edge.counts.figures()})
+    # --- the node interface -------------------------------------------------------
+    def routes(self) -> dict[str, Handler]:
+        return {keys.FRAME: self._frame, keys.sensors_key(self.robot): self._sensors,
+                keys.GBEST_ALL: self._gbest, keys.END: self._end}
 
-    def run(self, stop: Stop) -> None:
-        cfg, core = self.cfg, self.core
-        with session_for(cfg.zenoh) as s:
-            inbox = Inbox()
-            inbox.subscribe(s, keys.GBEST_ALL, GBest.KIND)
-            inbox.subscribe(s, keys.FRAME, Frame.KIND)
-            inbox.subscribe(s, keys.sensors_key(cfg.robot), SensorReport.KIND)
-            queryables = [
-                s.declare_queryable(keys.GBEST_ALL, self._answer_gbest),
-                s.declare_queryable(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
-                                    # On our own key, not the query's (it may be a wildcard the
-                                    # router's access control would refuse a reply on).
-                                    lambda q: q.reply(keys.stats_key(keys.ROLE_AGENT, cfg.robot),
-                                                      self.stats().encode())),
-            ]
-            joined = [self._decode_gbest(key, payload)
-                      for key, payload in fetch(s, keys.GBEST_ALL, GBEST_FETCH_TIMEOUT)]
-            core.adopt([g for g in joined if g is not None])
-            self._publish_known()
-            self.gbest_at_join = len(core.gbest)
-            if core.gbest:
-                log.info("robot %d joined with gBest %s", cfg.robot, list(core.gbest.values()))
-            for key, payload in fetch(s, keys.stats_key(keys.ROLE_AGENT, cfg.robot), GBEST_FETCH_TIMEOUT):
-                earlier = self.drops.decode(key, payload, Stats.decode, None)
-                if earlier is not None:
-                    self.generation = max(self.generation, int(earlier.figures.get("generation", 0)) + 1)
-            inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
-            cmd_pub = s.declare_publisher(keys.cmd_key(cfg.robot), congestion_control=zenoh.CongestionControl.BLOCK)
-            token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_AGENT, cfg.robot))
-            stats_at = time.monotonic() + STATS_PERIOD
-            while not stop:
-                item = inbox.get(timeout=0.1)
-                if item is not None:
-                    key, payload, kind = item
-                    if kind == Frame.KIND:
-                        frame = self.drops.decode(key, payload, Frame.decode, cfg.limits)
-                        if frame is not None:
-                            for claim in self.edge.deliver(frame):
-                                self._take_gbest(claim)
-                            out = core.on_frame(frame)
-                            if out.claim is not None:
-                                # Sent before the command: the world's next frame then follows
-                                # it on every link, which keeps lockstep runs reproducible.
-                                s.put(keys.gbest_key(out.claim.target), out.claim.encode())
-                                self._publish_known()
-                            cmd_pub.put(out.command.encode())
-                    elif kind == GBest.KIND:
-                        self._on_gbest(key, payload)
-                    elif kind == "alive":
-                        self._on_peer(key, payload == b"1")
-                    else:
-                        report = self.drops.decode(key, payload, SensorReport.decode, cfg.limits)
-                        if report is not None:
-                            core.on_sensors(report)
-                if time.monotonic() >= stats_at:
-                    s.put(keys.stats_key(keys.ROLE_AGENT, cfg.robot), self.stats().encode())
-                    stats_at = time.monotonic() + STATS_PERIOD
-            s.put(keys.stats_key(keys.ROLE_AGENT, cfg.robot), self.stats().encode())
-            token.undeclare()
-            for q in queryables:
-                q.undeclare()
+    def watches(self) -> list[str]:
+        return [keys.ALIVE_AGENTS]
 
-    def _decode_gbest(self, key: str, payload: bytes) -> GBest | None:
-        return decode_claim(self.drops, key, payload, self.cfg.limits)
+    def answers(self) -> dict[str, Callable[[], list[Put]]]:
+        # Replies on our own keys, not the query's (a wildcard the router's access
+        # control would refuse a reply on), one per target: one vote per robot.
+        return {keys.known_key(self.robot): self.known,
+                keys.stats_key(keys.ROLE_AGENT, self.robot): lambda: [self._stats_put()]}
 
-    def _on_gbest(self, key: str, payload: bytes) -> None:
-        msg = self._decode_gbest(key, payload)
+    def start(self, now: float) -> list[Output]:
+        return [Get(keys.KNOWN_ALL, GBEST_FETCH_TIMEOUT), Get(STATS_OWN, GBEST_FETCH_TIMEOUT)]
+
+    def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None:
+        if selector == keys.KNOWN_ALL:
+            try:
+                voter = keys.last_int(key)
+            except ValueError:
+                self.drops.add(key, "not a robot's known key")
+                return
+            claim = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
+            if claim is not None and voter != self.robot:
+                self.votes.setdefault((voter, claim.target), claim)  # a second answer is no second vote
+        elif selector == STATS_OWN and key == keys.stats_key(keys.ROLE_AGENT, self.robot):
+            earlier = self.drops.decode(key, payload, Stats.decode, None)
+            if earlier is not None:
+                self.generation = max(self.generation, int(earlier.figures.get("generation", 0)) + 1)
+
+    def on_reply_done(self, selector: str, now: float) -> list[Output]:
+        self.joining.discard(selector)
+        if selector == keys.KNOWN_ALL:
+            self.core.adopt(list(self.votes.values()))
+            self.gbest_at_join = len(self.core.gbest)
+            if self.core.gbest:
+                log.info("robot %d joined with gBest %s", self.robot, list(self.core.gbest.values()))
+        if self.joining:
+            return []
+        self.stats_at = now + STATS_PERIOD
+        return [Token(keys.alive_key(keys.ROLE_AGENT, self.robot), True)]
+
+    def on_alive(self, event: Alive, now: float) -> list[Output]:
+        if event.key == keys.alive_key(keys.ROLE_AGENT, self.robot) or self.ended:
+            return []  # once the run is over, peers leaving are no loss
+        if event.alive:
+            self.peers.add(event.key)
+        elif event.key in self.peers:
+            self.peers.discard(event.key)
+            self.peers_lost += 1
+            log.warning("peer %s lost", event.key)
+        return []
+
+    def wake_at(self) -> float:
+        return self.stats_at
+
+    def tick(self, now: float) -> list[Output]:
+        self.stats_at = now + STATS_PERIOD
+        return [self._stats_put()]
+
+    @property
+    def finished(self) -> bool:
+        return self.ended and not self.stay
+
+    def stop(self, now: float) -> list[Output]:
+        return [self._stats_put(), Token(keys.alive_key(keys.ROLE_AGENT, self.robot), False)]
+
+    # --- handlers -----------------------------------------------------------------
+    def _frame(self, key: str, payload: bytes, now: float) -> list[Output]:
+        frame = self._decode_frame(key, payload)
+        if frame is None:
+            return []
+        if not frame.advances(*self.last):
+            self.replayed += 1  # a replay (or a duplicate): answering it would act twice
+            self.drops.add(key, "frame does not advance on the last one (a replay?)")
+            return []
+        if frame.epoch != self.last[0] and self.last[0] >= 0:
+            self.edge.new_epoch()  # the pose source restarted: its steps count afresh
+        self.last = (frame.epoch, frame.seq, frame.stamp)
+        for claim in self.edge.deliver(frame):
+            self._take(claim)
+        out = self.core.on_frame(frame)
+        puts: list[Output] = []
+        if out.claim is not None:
+            # Before the command: the world's next frame then follows it on every link.
+            puts.append(Put(keys.gbest_key(out.claim.target), out.claim.encode()))
+        puts.append(Put(keys.cmd_key(self.robot), out.command.encode()))
+        return puts
+
+    def _decode_frame(self, key: str, payload: bytes) -> Frame | None:
+        c, lim = _FRAME_CACHE, self.cfg.limits
+        if c[0] is not payload or c[1] != lim:
+            try:
+                got: Frame | BadMessage = Frame.decode(payload, lim)
+            except BadMessage as exc:
+                got = exc
+            c[:] = [payload, lim, got]
+        if isinstance(c[2], BadMessage):
+            self.drops.add(key, str(c[2]))
+            return None
+        assert isinstance(c[2], Frame)
+        return c[2]
+
+    def _sensors(self, key: str, payload: bytes, now: float) -> list[Output]:
+        report = self.drops.decode(key, payload, SensorReport.decode, self.cfg.limits)
+        if report is not None:
+            if report.robot != self.robot:
+                self.drops.add(key, f"report for robot {report.robot} on the wrong key")
+            else:
+                self.core.on_sensors(report)
+        return []
+
+    def _gbest(self, key: str, payload: bytes, now: float) -> list[Output]:
+        msg = decode_claim(self.drops, key, payload, self.cfg.limits)
         if msg is not None:
             self.edge.hear(msg)
+        return []
 
-    def _take_gbest(self, msg: GBest) -> None:
+    def _end(self, key: str, payload: bytes, now: float) -> list[Output]:
+        end = self.drops.decode(key, payload, RunEnd.decode, None)
+        if end is not None:
+            self.ended = True
+            log.info("robot %d: the run ended (%s)%s", self.robot, end.reason, "; staying" if self.stay else "")
+        return []
+
+    def _take(self, msg: GBest) -> None:
         rejected = self.core.claims_rejected
         self.core.on_gbest(msg)
         if self.core.claims_rejected > rejected and rejected in (0, 1000):
             log.warning("refused a gBest claim from robot %d: %s", msg.robot, self.core.last_rejection)
-        self._publish_known()
 
-    def _on_peer(self, key: str, alive: bool) -> None:
-        if key == keys.alive_key(keys.ROLE_AGENT, self.cfg.robot):
-            return
-        if alive:
-            self.peers.add(key)
-        elif key in self.peers:
-            self.peers.discard(key)
-            self.peers_lost += 1
-            log.warning("peer %s lost", key)
+    # --- what others ask ----------------------------------------------------------
+    def known(self) -> list[Put]:
+        return [Put(keys.known_key(self.robot), g.encode()) for _, g in sorted(self.core.gbest.items())]
 
-    def _publish_known(self) -> None:
-        self._gbest_replies = {keys.gbest_key(t): g.encode() for t, g in self.core.gbest.items()}
+    def stats(self) -> Stats:
+        core = self.core
+        figures = {"steps": core.steps, "stale_frames": core.stale_frames, "replayed_frames": self.replayed,
+                   "generation": self.generation, "gbest_at_join": self.gbest_at_join,
+                   "peers_alive": len(self.peers), "peers_lost": self.peers_lost,
+                   "claims_rejected": core.claims_rejected, **self.edge.counts.figures()}
+        return Stats(self.name, dict(self.drops.counts) if self.report_drops else {},
+                     {k: float(v) for k, v in figures.items()})
 
-    def _answer_gbest(self, query: zenoh.Query) -> None:
-        for key, payload in self._gbest_replies.items():
-            query.reply(key, payload)
-
-
-def main(cfg: AgentConfig) -> int:
-    AgentNode(cfg).run(Stop().install())
-    return 0
+    def _stats_put(self) -> Put:
+        return Put(keys.stats_key(keys.ROLE_AGENT, self.robot), self.stats().encode())

@@ -5,10 +5,10 @@ in-process runner all pass every claim they receive through an `Edge` and
 hand the agent only what comes out, so topology and faults act identically in
 every mode.
 
-Claims are held until the agent's next frame and handled there in a fixed
-order (stamp, robot, target): over Zenoh, claims from different processes
-arrive in whatever order the network gives, and drawing loss and jitter in
-arrival order would make lockstep runs irreproducible. Time is the frames'
+Claims are held until a frame after the step they were made in and handled
+there in a fixed order: over Zenoh, claims from different processes arrive in
+whatever order the network gives (a claim of step k may even overtake frame k),
+and acting on arrival order would make lockstep runs irreproducible. Time is the frames'
 (simulated) time, so a delay means the same thing in lockstep and real time.
 """
 
@@ -45,6 +45,12 @@ def hears(cfg: SharingConfig, robots: int, receiver: int, claimer: int, frame: F
     return laws.distance((me.x, me.y), (other.x, other.y)) <= cfg.radius
 
 
+# A claim may be at most this many steps ahead of the newest frame we have: a
+# process's claim of step k reaches us after our frame k - 1 at the earliest.
+AHEAD_MAX = 2  # steps
+HELD_MAX = 20_000  # claims waiting for their delay; more is a flood, not a network
+
+
 @dataclass
 class EdgeCounts:
     heard: int = 0  # claims from other robots that reached the edge
@@ -52,23 +58,34 @@ class EdgeCounts:
     lost: int = 0  # dropped by the loss model
     delivered: int = 0
     delay_sum: float = 0.0  # s, over delivered claims
+    refused: int = 0  # stamped too far ahead, or beyond what the edge holds
 
     def figures(self) -> dict[str, float]:
         return {"gbest_heard": self.heard, "gbest_out_of_range": self.out_of_range, "gbest_lost": self.lost,
-                "gbest_delivered": self.delivered, "gbest_delay_sum_s": round(self.delay_sum, 6)}
+                "gbest_delivered": self.delivered, "gbest_delay_sum_s": round(self.delay_sum, 6),
+                "gbest_refused": self.refused}
 
 
 @dataclass
 class Edge:
-    """One agent's receiving edge for gBest claims."""
+    """One agent's receiving edge for gBest claims.
+
+    The rule that keeps runs reproducible (docs/algorithm.md): a claim made at step
+    s is handled at the first frame with seq > s (never at s itself, even when it
+    overtook frame s on the way), and with delay at the first such frame whose
+    stamp reaches its release time. Claims are drawn for loss and jitter in the
+    order (step, stamp, robot, target) when their step is over, so arrival order
+    changes nothing.
+    """
 
     cfg: SharingConfig
     robot: int
     robots: int
     seed: int
     counts: EdgeCounts = field(default_factory=EdgeCounts)
-    arrived: list[GBest] = field(default_factory=list)  # since the last frame
+    arrived: list[GBest] = field(default_factory=list)  # not yet through the link
     held: list[tuple[float, GBest]] = field(default_factory=list)  # (release time, claim), delayed
+    seq: int = -1  # newest frame's seq, -1 before any
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(np.random.SeedSequence([self.seed, self.robot, EDGE_STREAM]))
@@ -79,13 +96,27 @@ class Edge:
 
     def hear(self, claim: GBest) -> None:
         # Our own claim is already in the agent: no link is involved.
-        if claim.robot != self.robot:
-            self.arrived.append(claim)
+        if claim.robot == self.robot:
+            return
+        if claim.step > self.seq + AHEAD_MAX or len(self.arrived) + len(self.held) >= HELD_MAX:
+            self.counts.refused += 1
+            return
+        self.arrived.append(claim)
+
+    def new_epoch(self) -> None:
+        """The pose source restarted: steps start again, so nothing held stays valid."""
+        self.arrived, self.held, self.seq = [], [], -1
 
     def deliver(self, frame: Frame) -> list[GBest]:
         """Claims the agent gets before it handles `frame`, in a fixed order."""
         cfg = self.cfg
-        for c in sorted(self.arrived, key=lambda c: (c.stamp, c.robot, c.target)):
+        self.seq = frame.seq
+        ready = [c for c in self.arrived if c.step < frame.seq]
+        if len(ready) < len(self.arrived):
+            self.arrived = [c for c in self.arrived if c.step >= frame.seq]
+        else:
+            self.arrived = []
+        for c in sorted(ready, key=lambda c: (c.step, c.stamp, c.robot, c.target)):
             self.counts.heard += 1
             if not hears(cfg, self.robots, self.robot, c.robot, frame):
                 self.counts.out_of_range += 1
@@ -99,7 +130,6 @@ class Edge:
                 self.held.append((c.stamp + cfg.delay + float(extra) * cfg.jitter, c))
             else:
                 self.held.append((c.stamp, c))
-        self.arrived = []
         due = [(t, c) for t, c in self.held if t <= frame.stamp + 1e-9]
         if not due:
             return []

@@ -136,6 +136,8 @@ def _process_parsers(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--scenario", type=Path, default=c.DEMO_SCENARIO,
                    help="scenario or site TOML giving arena, robot count and controller")
     _seed(a)
+    a.add_argument("--stay", action="store_true",
+                   help="keep running when the world announces the end of the run (default: exit)")
     _zenoh_args(a)
     a.set_defaults(func=c.agent)
 
@@ -146,6 +148,8 @@ def _process_parsers(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--wait-agents", type=int, help="agents alive before the first step (default: all)")
     w.add_argument("--checkpoint", type=Path, metavar="FILE", help="save the run here and resume from it on start")
     _hil_args(w)
+    w.add_argument("--allow-missing", action="store_true",
+                   help="run on when expected agents never appeared (default: fail with exit code 1)")
     _clock_args(w)
     _zenoh_args(w)
     w.set_defaults(func=c.world)

@@ -92,18 +92,14 @@ def scenario(a: argparse.Namespace) -> int:
 
 
 def agent(a: argparse.Namespace) -> int:
-    from agents import node
+    from agents import host
     from agents.config import load_agent_config
 
-    if a.ids is not None:
-        from agents import host
-
-        try:
-            ids = host.parse_ids(a.ids)
-        except ValueError as exc:
-            raise ConfigError(f"--ids: {exc}") from None
-        return host.main([load_agent_config(a.scenario, i, zenoh_of(a), a.seed) for i in ids])
-    return node.main(load_agent_config(a.scenario, a.id, zenoh_of(a), a.seed))
+    try:
+        ids = host.parse_ids(a.ids) if a.ids is not None else [a.id]
+    except ValueError as exc:
+        raise ConfigError(f"--ids: {exc}") from None
+    return host.main([load_agent_config(a.scenario, i, zenoh_of(a), a.seed) for i in ids], a.stay)
 
 
 def world(a: argparse.Namespace) -> int:
@@ -119,7 +115,8 @@ def world(a: argparse.Namespace) -> int:
             raise ConfigError("--hil needs --out and runs in lockstep")
         return hil_world.main(hil_world.HilWorldConfig(
             sc, zenoh_of(a), a.out, load_hil_config(a.hil_config, sc.robots), a.hil_build or a.out / "firmware"))
-    return world_node.main(world_node.WorldConfig(sc, zenoh_of(a), a.out, a.wait_agents, checkpoint=a.checkpoint))
+    return world_node.main(world_node.WorldConfig(sc, zenoh_of(a), a.out, a.wait_agents, checkpoint=a.checkpoint,
+                                                  allow_missing=a.allow_missing))
 
 
 def router(a: argparse.Namespace) -> int:

@@ -81,7 +81,8 @@ def run(cfg: RunConfig) -> dict[str, Any]:
                 if done["world"] != 0:
                     raise RunFailed(f"the world exited with code {done['world']}; see {cfg.out}/logs")
                 break
-            crashed = sorted(n for n in done if n != "world")
+            # Agents exit 0 once the world announces the end, maybe before it has exited.
+            crashed = sorted(n for n, code in done.items() if n != "world" and code != 0)
             if crashed:
                 names = ", ".join(f"{n} (exit code {done[n]}: {fleet.tail(n) or 'no output'})" for n in crashed)
                 raise RunFailed(f"{names} died before the run ended; see {cfg.out}/logs")

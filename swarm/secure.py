@@ -104,7 +104,7 @@ def access_control(robots: int) -> dict[str, Any]:
 
     def own(name: str, user: str, puts: list[str], role: str, ident: int | str) -> None:
         stats = keys.stats_key(role, ident)
-        extra = [keys.GBEST_ALL] if role == keys.ROLE_AGENT else []
+        extra = [keys.known_key(int(ident))] if role == keys.ROLE_AGENT else []  # one vote each
         rules.extend(_own(name, [*puts, stats], keys.alive_key(role, ident), [stats, *extra]))
         subjects.append({"id": name, "usernames": [user]})
         policies.append({"id": name, "rules": [r["id"] for r in rules if r["id"].startswith(f"{name}-")],

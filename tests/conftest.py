@@ -4,6 +4,8 @@ children in their own process groups, every one reaped."""
 from __future__ import annotations
 
 import os
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -59,3 +61,19 @@ def _no_leftover_children():
     yield
     left = _children()
     assert not left, f"test left child processes behind: {left}"
+
+
+THREAD_GRACE = 2.0  # s wall a finishing thread gets to end after its test
+
+
+@pytest.fixture(autouse=True)
+def _no_leftover_threads():
+    before = set(threading.enumerate())
+    yield
+    deadline = time.monotonic() + THREAD_GRACE
+    while True:
+        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+        if not left or time.monotonic() > deadline:
+            break
+        time.sleep(0.01)
+    assert not left, f"test left threads running: {[t.name for t in left]}"

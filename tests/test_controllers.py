@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -140,4 +139,3 @@ def test_controller_config_rejects_unknown_controllers():
 
     with pytest.raises(ConfigError, match=r"controller.name: must be one of"):
         ControllerConfig.from_table(Table({"name": "magic"}, "s.toml", "controller."))
-    assert dataclasses.replace(ControllerConfig(), w=0.7).w == 0.7

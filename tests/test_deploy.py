@@ -214,7 +214,7 @@ try:
         for i in range(50):
             # Consistent fitness at the target's centre, for robots that were never there,
             # at stamps now and in the future.
-            s.put("swarm/gbest/0", GBest(0, n % 6, 0.0, 160.0, 110.0, (n % 500) * 0.04).encode())
+            s.put("swarm/gbest/0", GBest(0, n % 6, 0.0, 160.0, 110.0, (n % 500) * 0.04, n % 500).encode())
             n += 1
         s.put("swarm/cmd/0", b"\x00")  # robot 5's credentials: refused by the router
         time.sleep(0.05)

@@ -23,16 +23,16 @@ LIMITS = Limits(width=200.0, height=150.0, robots=6, targets=2)
 # Golden bytes: a change here changes the wire, and the schema version must move with it.
 GOLDEN = {
     WheelCommand(3, 17, 4.5, -2.25):
-        "85a17601a5726f626f7403a373657111a46c656674cb4012000000000000a57269676874cbc002000000000000",
-    GBest(0, 2, 12.5, 100.0, 50.0, 1.0):
-        "87a17601a674617267657400a5726f626f7402a76669746e657373cb4029000000000000a178cb4059000000000000"
-        "a179cb4049000000000000a57374616d70cb3ff0000000000000",
+        "85a17602a5726f626f7403a373657111a46c656674cb4012000000000000a57269676874cbc002000000000000",
+    GBest(0, 2, 12.5, 100.0, 50.0, 1.0, 25):
+        "88a17602a674617267657400a5726f626f7402a76669746e657373cb4029000000000000a178cb4059000000000000"
+        "a179cb4049000000000000a57374616d70cb3ff0000000000000a47374657019",
     SensorReport(1, 5, True, 9, 0.5):
-        "86a17601a5726f626f7401a46269747305a67265666c6578c3a373657109a57374616d70cb3fe0000000000000",
-    Frame(7, 0.28, (Pose(0, 10.0, 20.0, 0.5, 0.28),), (Target(0, 160.0, 110.0, 25.0),)):
-        "85a17601a373657107a57374616d70cb3fd1eb851eb851eca5706f736573919500cb4024000000000000cb403400"
-        "0000000000cb3fe0000000000000cb3fd1eb851eb851eca774617267657473919400cb4064000000000000cb405b"
-        "800000000000cb4039000000000000",
+        "86a17602a5726f626f7401a46269747305a67265666c6578c3a373657109a57374616d70cb3fe0000000000000",
+    Frame(7, 0.28, (Pose(0, 10.0, 20.0, 0.5, 0.28),), (Target(0, 160.0, 110.0, 25.0),), 3):
+        "86a17602a373657107a57374616d70cb3fd1eb851eb851eca565706f636803a5706f736573919500cb402400000000"
+        "0000cb4034000000000000cb3fe0000000000000cb3fd1eb851eb851eca774617267657473919400cb406400000000"
+        "0000cb405b800000000000cb4039000000000000",
 }
 
 
@@ -87,14 +87,14 @@ def test_bad_commands_are_rejected_with_a_reason(payload, reason):
 ])
 def test_bad_frames_are_rejected(poses, reason):
     with pytest.raises(BadMessage, match=reason):
-        Frame.decode(_raw(seq=1, stamp=0.0, poses=poses, targets=[]), LIMITS)
+        Frame.decode(_raw(seq=1, stamp=0.0, epoch=1, poses=poses, targets=[]), LIMITS)
 
 
 def test_bad_gbest_and_sensors():
     with pytest.raises(BadMessage, match="negative"):
-        GBest.decode(_raw(target=0, robot=1, fitness=-1.0, x=1.0, y=1.0, stamp=0.0), LIMITS)
+        GBest.decode(_raw(target=0, robot=1, fitness=-1.0, x=1.0, y=1.0, stamp=0.0, step=0), LIMITS)
     with pytest.raises(BadMessage, match="unknown target"):
-        GBest.decode(_raw(target=7, robot=1, fitness=1.0, x=1.0, y=1.0, stamp=0.0), LIMITS)
+        GBest.decode(_raw(target=7, robot=1, fitness=1.0, x=1.0, y=1.0, stamp=0.0, step=0), LIMITS)
     with pytest.raises(BadMessage, match="outside"):
         SensorReport.decode(_raw(robot=1, bits=8, reflex=False, seq=0, stamp=0.0), LIMITS)
     with pytest.raises(BadMessage, match="not a bool"):
@@ -112,19 +112,23 @@ GOOD_POSE = [0, 10.0, 20.0, 0.5, 0.28]
 
 
 @pytest.mark.parametrize(("decoder", "fields", "reason"), [
-    (Frame.decode, {"seq": 1, "stamp": 1e308, "poses": [], "targets": []}, "stamp"),
-    (Frame.decode, {"seq": 1, "stamp": -HUGE_STAMP, "poses": [], "targets": []}, "stamp"),
-    (Frame.decode, {"seq": HUGE_SEQ, "stamp": 1.0, "poses": [], "targets": []}, "seq"),
-    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 0.5, HUGE_STAMP]], "targets": []},
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": 1e308, "poses": [], "targets": []}, "stamp"),
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": -HUGE_STAMP, "poses": [], "targets": []}, "stamp"),
+    (Frame.decode, {"epoch": 1, "seq": HUGE_SEQ, "stamp": 1.0, "poses": [], "targets": []}, "seq"),
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 0.5, HUGE_STAMP]], "targets": []},
      "stamp"),
-    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 1e300, 1.0]], "targets": []}, "theta"),
-    (Frame.decode, {"seq": 1, "stamp": 0.1, "poses": [GOOD_POSE], "targets": []}, "after its frame"),
-    (Frame.decode, {"seq": 1, "stamp": 1.0, "poses": [], "targets": [[0, 10.0, 20.0, 1e308]]}, "radius"),
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": 1.0, "poses": [[0, 10.0, 20.0, 1e300, 1.0]], "targets": []},
+     "theta"),
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": 0.1, "poses": [GOOD_POSE], "targets": []}, "after its frame"),
+    (Frame.decode, {"epoch": 1, "seq": 1, "stamp": 1.0, "poses": [], "targets": [[0, 10.0, 20.0, 1e308]]}, "radius"),
     (WheelCommand.decode, {"robot": 1, "seq": HUGE_SEQ, "left": 1.0, "right": 1.0}, "seq"),
     (WheelCommand.decode, {"robot": 1, "seq": 1, "left": 9.5, "right": 1.0}, "beyond"),  # v_max 9.4 cm/s
-    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1e308, "x": 1.0, "y": 1.0, "stamp": 1.0}, "diagonal"),
-    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": HUGE_STAMP}, "stamp"),
-    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": -1.0}, "stamp"),
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1e308, "x": 1.0, "y": 1.0, "stamp": 1.0, "step": 0},
+     "diagonal"),
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": HUGE_STAMP, "step": 0},
+     "stamp"),
+    (GBest.decode, {"target": 0, "robot": 1, "fitness": 1.0, "x": 1.0, "y": 1.0, "stamp": -1.0, "step": 0},
+     "stamp"),
     (SensorReport.decode, {"robot": 1, "bits": 1, "reflex": False, "seq": HUGE_SEQ, "stamp": 1.0}, "seq"),
     (SensorReport.decode, {"robot": 1, "bits": 1, "reflex": False, "seq": 1, "stamp": -HUGE_STAMP}, "stamp"),
     (Stats.decode, {"process": "agent/1", "dropped": {}, "figures": {"gbest_delay_s": 1e308}}, "figures"),
@@ -140,5 +144,6 @@ def test_values_beyond_what_a_run_allows_are_refused(decoder, fields, reason):
 def test_the_bounds_leave_every_real_value_through():
     diag = LIMITS.diagonal
     assert math.isclose(diag, math.hypot(220.0, 170.0))
-    assert GBest.decode(_raw(target=0, robot=1, fitness=diag, x=1.0, y=1.0, stamp=1.7e9), LIMITS).fitness == diag
+    assert GBest.decode(_raw(target=0, robot=1, fitness=diag, x=1.0, y=1.0, stamp=1.7e9, step=9),
+                        LIMITS).fitness == diag
     assert WheelCommand.decode(_raw(robot=1, seq=2**40, left=-9.4, right=9.4), LIMITS).right == 9.4

@@ -8,7 +8,6 @@ import subprocess
 import sys
 import time
 
-import msgpack
 import zenoh
 from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
 
@@ -151,7 +150,7 @@ def test_garbage_on_every_key_crashes_nobody(fleet, router, tmp_path):
     _start_world_and_agents(fleet, router, out)
     fleet.children["world"].proc.wait(timeout=180)
     assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
-    crashed = [(n, rc) for n, rc in fleet.exited() if n.startswith("agent")]
+    crashed = [(n, rc) for n, rc in fleet.exited() if n.startswith("agent") and rc != 0]
     assert not crashed, crashed
     summary = json.loads((out / "summary.json").read_text())
     assert summary["all_reached"], summary
@@ -159,7 +158,6 @@ def test_garbage_on_every_key_crashes_nobody(fleet, router, tmp_path):
     assert all(sum(dropped[f"agent/{i}"].values()) > 0 for i in range(6)), dropped
     assert sum(dropped["world/0"].values()) > 0
     assert "swarm/frame" in dropped["agent/0"] and "swarm/gbest/0" in dropped["agent/0"]
-    assert msgpack  # the garbage script uses it too
 
 
 def test_a_busy_port_is_the_message_not_see_logs(tmp_path):

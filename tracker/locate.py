@@ -108,11 +108,12 @@ class PoseBook:
     arena: ArenaConfig
     last: dict[int, Pose] = field(default_factory=dict)
     seq: int = 0
+    epoch: int = 0  # this run of the tracker (messages.Frame.epoch); the node sets its start time
 
     def frame(self, stamp: float, robots: dict[int, tuple[float, float, float]]) -> Frame:
         for robot, (x, y, theta) in robots.items():
             self.last[robot] = Pose(robot, x, y, theta, stamp)
         self.last = {r: p for r, p in self.last.items() if stamp - p.stamp <= self.arena.drop_after}
-        frame = Frame(self.seq, stamp, tuple(self.last[r] for r in sorted(self.last)), self.arena.targets)
+        frame = Frame(self.seq, stamp, tuple(self.last[r] for r in sorted(self.last)), self.arena.targets, self.epoch)
         self.seq += 1
         return frame

@@ -143,7 +143,7 @@ class TrackerNode:
         self.cfg = cfg
         self.detector = Detector(cfg.arena.dictionary)
         self.locator = Locator(cfg.arena, cfg.intrinsics)
-        self.book = PoseBook(cfg.arena)
+        self.book = PoseBook(cfg.arena, epoch=time.time_ns())  # later than any earlier run's
         self.frames = 0
         self.sightings = 0
         self.rejected = 0

@@ -19,6 +19,7 @@ from agents.config import (
 from agents.messages import Limits
 
 CLOCKS = ("lockstep", "realtime")
+UNTILS = ("all-reached", "target-path-end")  # when a run stops, besides its time limit
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,8 @@ class Scenario:
     lockstep_timeout: float = const.LOCKSTEP_TIMEOUT  # s wall
     command_timeout: float = const.COMMAND_TIMEOUT  # s
     sharing: SharingConfig = field(default_factory=SharingConfig)  # the agents' gBest edge, reported only
+    until: str = "all-reached"  # or "target-path-end": every moving target at its path's end
+    hold: float = 0.0  # s simulated the run goes on after `until` is met
 
     @property
     def robots(self) -> int:
@@ -78,7 +81,7 @@ def _check_obstacles(t: Table, obstacles: list[Rect], home: Rect, targets: tuple
 def load_scenario(path: str | Path, seed: int | None = None, clock: str | None = None) -> Scenario:
     t = read_toml(path)
     t.reject_unknown({"name", "seed", "time_limit", "arena", "robots", "targets", "obstacles",
-                      "controller", "clock", "sharing"})
+                      "controller", "clock", "sharing", "until", "hold"})
     limits = arena_limits(t)
     t.table("arena").reject_unknown({"width", "height"})
     robots = t.table("robots")
@@ -92,6 +95,9 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         ot.reject_unknown({"rect"})
         obstacles.append(_rect(ot, "rect", limits))
     _check_obstacles(t, obstacles, home, targets)
+    until = t.text("until", "all-reached", UNTILS)
+    if until == "target-path-end" and not any(s.path and s.speed > 0 for s in targets):
+        raise t.fail("until", "target-path-end needs a target with a path and a speed")
     clk = t.table("clock")
     clk.reject_unknown({"mode", "step", "lockstep_timeout", "command_timeout"})
     return Scenario(
@@ -110,6 +116,8 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         lockstep_timeout=clk.num("lockstep_timeout", const.LOCKSTEP_TIMEOUT, 0.01),
         command_timeout=clk.num("command_timeout", const.COMMAND_TIMEOUT, 0.01),
         sharing=SharingConfig.from_table(t.table("sharing")),
+        until=until,
+        hold=t.num("hold", 0.0, 0.0),
     )
 
 

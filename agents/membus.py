@@ -1,0 +1,139 @@
+"""The in-memory bus: the same nodes as over Zenoh, in one process, deterministic.
+
+Puts go into one FIFO and reach every node whose route matches, in the order
+the nodes were given; so a claim put before a command reaches every agent
+before the frame that command led to, as through the router. Tokens become
+`Alive` events in the same FIFO; gets are answered at once by every node's
+queryables. Time is virtual: it stands still while messages flow and jumps to
+the next timer when the bus is quiet, so a silent node (a frozen agent) times
+out as it would, in no wall time at all. Loss and delay of gBest claims are
+the agents' own edges' (agents/sharing.py), seeded, as in every mode.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+
+from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, matches
+
+# key, payload, now: where a recorder or a test listens to every put
+Tap = Callable[[str, bytes, float], None]
+
+
+class MemoryBus:
+    def __init__(self, nodes: list[Node], tap: Tap | None = None) -> None:
+        self.nodes = list(nodes)
+        self.tap = tap
+        self.now = 0.0
+        self.queue: deque[tuple[Node | None, Put | Alive]] = deque()
+        self.tokens: set[str] = set()
+        self.puts = 0
+        self.dead: set[int] = set()  # ids of nodes that no longer run (killed or frozen)
+        self._owned: dict[int, set[str]] = {}  # node id -> the tokens it declared
+        self._handlers: dict[str, list[tuple[Node, Handler]]] = {}  # concrete key -> who hears it
+
+    # --- driving ------------------------------------------------------------------
+    def run(self, until: Callable[[], bool] | None = None) -> None:
+        """Start every node, then deliver until every node is finished (or `until`)."""
+        for n in self.nodes:
+            self._apply(n, n.start(self.now))
+        self.pump(until)
+
+    def pump(self, until: Callable[[], bool] | None = None) -> None:
+        """Deliver and fire timers until `until()` holds; without one, until every node
+        is finished (or nothing will ever happen again), then stop them all."""
+        while not (until() if until else all(n.finished for n in self._live())):
+            if self.queue:
+                self._deliver(*self.queue.popleft())
+                continue
+            wake = min((n.wake_at() for n in self._live()), default=NEVER)
+            if wake == NEVER:
+                break  # nothing will ever happen again
+            self.now = max(self.now, wake)
+            for n in self._live():
+                if n.wake_at() <= self.now:
+                    self._apply(n, n.tick(self.now))
+        if until is not None:
+            return
+        for n in self._live():
+            self._apply(n, n.stop(self.now))
+        while self.queue:
+            self._deliver(*self.queue.popleft())
+
+    # --- faults a test can cause --------------------------------------------------
+    def kill(self, node: Node) -> None:
+        """The node's process dies: it stops hearing, and its tokens vanish."""
+        self.dead.add(id(node))
+        for key in sorted(self.tokens_of(node)):
+            self._apply(node, [Token(key, False)], force=True)
+
+    def freeze(self, node: Node) -> None:
+        """The node stops answering, its tokens stay (SIGSTOP)."""
+        self.dead.add(id(node))
+
+    def link(self, up: bool) -> None:
+        """The router goes (every token looks deleted to everybody) or comes back."""
+        for n in self._live():
+            self._apply(n, n.on_link(Link(up), self.now))
+        if not up:
+            for key in sorted(self.tokens):
+                self.queue.append((None, Alive(key, False)))
+        else:
+            for key in sorted(self.tokens):
+                self.queue.append((None, Alive(key, True)))
+
+    def inject(self, key: str, payload: bytes) -> None:
+        """A put from outside the nodes (a test, a forger)."""
+        self.queue.append((None, Put(key, payload)))
+
+    def tokens_of(self, node: Node) -> set[str]:
+        return set(self._owned.get(id(node), set()))
+
+    # --- internals ----------------------------------------------------------------
+    def _live(self) -> list[Node]:
+        return [n for n in self.nodes if id(n) not in self.dead]
+
+    def _apply(self, node: Node, outs: list[Output], force: bool = False) -> None:
+        if id(node) in self.dead and not force:
+            return
+        for o in outs:
+            if isinstance(o, Put):
+                self.queue.append((node, o))
+            elif isinstance(o, Token):
+                owned = self._owned.setdefault(id(node), set())
+                if o.alive and o.key not in self.tokens:
+                    self.tokens.add(o.key)
+                    owned.add(o.key)
+                    self.queue.append((node, Alive(o.key, True)))
+                elif not o.alive and o.key in self.tokens:
+                    self.tokens.discard(o.key)
+                    owned.discard(o.key)
+                    self.queue.append((node, Alive(o.key, False)))
+            elif isinstance(o, Get):
+                self._get(node, o)
+
+    def _get(self, node: Node, get: Get) -> None:
+        for n in self._live():
+            for expr, answer in n.answers().items():
+                if matches(get.selector, expr):
+                    for p in answer():
+                        node.on_reply(get.selector, p.key, p.payload, self.now)
+        self._apply(node, node.on_reply_done(get.selector, self.now))
+
+    def _deliver(self, sender: Node | None, item: Put | Alive) -> None:
+        if isinstance(item, Put):
+            self.puts += 1
+            if self.tap is not None:
+                self.tap(item.key, item.payload, self.now)
+            hs = self._handlers.get(item.key)
+            if hs is None:
+                hs = self._handlers[item.key] = [(n, h) for n in self.nodes for expr, h in n.routes().items()
+                                                 if matches(expr, item.key)]
+            for n, h in hs:
+                if id(n) not in self.dead:
+                    self._apply(n, h(item.key, item.payload, self.now))
+        else:
+            for n in self._live():
+                if any(matches(expr, item.key) for expr in n.watches()):
+                    self._apply(n, n.on_alive(item, self.now))

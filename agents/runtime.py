@@ -1,0 +1,178 @@
+"""What a node is, without any transport: typed inputs in, typed outputs out.
+
+A node (agent, world, ...) never touches Zenoh, a serial port or a clock. A
+runner feeds it `(key, payload, now)` samples through the handlers it
+registered per key expression, liveliness changes as `Alive` events, replies
+to the gets it asked for, and `tick(now)` at the time it asked to be woken;
+it carries out the `Put`s, `Token`s and `Get`s the node returns. Two runners
+exist: agents/zrunner.py (Zenoh, one or many nodes per process) and
+agents/membus.py (in memory, deterministic). The pattern is h11's and
+aioquic's (STYLE.md lesson 13).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol, TypeVar
+
+from agents.messages import BadMessage, Limits
+
+log = logging.getLogger(__name__)
+M = TypeVar("M")
+
+
+@dataclass(frozen=True)
+class Put:
+    key: str
+    payload: bytes
+
+
+@dataclass(frozen=True)
+class Token:
+    """Declare (alive=True) or undeclare a liveliness token."""
+
+    key: str
+    alive: bool
+
+
+@dataclass(frozen=True)
+class Get:
+    """Ask every queryable on `selector`; replies come back through `Node.on_reply`,
+    then `Node.on_reply_done` once the get is over (after `timeout` s at most)."""
+
+    selector: str
+    timeout: float
+
+
+@dataclass(frozen=True)
+class Alive:
+    """A liveliness token on `key` appeared (alive) or vanished."""
+
+    key: str
+    alive: bool
+
+
+@dataclass(frozen=True)
+class Link:
+    """Whether the runner still reaches a router (or, as a peer, anybody)."""
+
+    up: bool
+
+
+Output = Put | Token | Get
+Handler = Callable[[str, bytes, float], list[Output]]
+NEVER = math.inf
+
+
+class Node(Protocol):
+    """What every runner drives. `now` is seconds on the runner's clock."""
+
+    def routes(self) -> dict[str, Handler]:
+        """Key expression -> handler for the samples a node subscribes to."""
+        ...
+
+    def watches(self) -> list[str]:
+        """Liveliness key expressions whose changes the node is told of (`on_alive`)."""
+        ...
+
+    def answers(self) -> dict[str, Callable[[], list[Put]]]:
+        """Queryable key expression -> the replies a get on it receives now."""
+        ...
+
+    def start(self, now: float) -> list[Output]: ...
+
+    def on_alive(self, event: Alive, now: float) -> list[Output]: ...
+
+    def on_link(self, event: Link, now: float) -> list[Output]: ...
+
+    def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None: ...
+
+    def on_reply_done(self, selector: str, now: float) -> list[Output]: ...
+
+    def wake_at(self) -> float:
+        """When the node wants `tick` next (NEVER for no timer)."""
+        ...
+
+    def tick(self, now: float) -> list[Output]: ...
+
+    @property
+    def finished(self) -> bool: ...
+
+    def stop(self, now: float) -> list[Output]:
+        """The last outputs on the way out (final stats, tokens undeclared)."""
+        ...
+
+
+def matches(expr: str, key: str) -> bool:
+    """Whether a concrete key falls under a key expression with `*` (one chunk)
+    and a trailing `**` (any chunks), the only wildcards the key space uses."""
+    e, k = expr.split("/"), key.split("/")
+    if e and e[-1] == "**":
+        return len(k) >= len(e) - 1 and all(a in ("*", b) for a, b in zip(e[:-1], k, strict=False))
+    return len(e) == len(k) and all(a in ("*", b) for a, b in zip(e, k, strict=True))
+
+
+class NodeBase:
+    """Defaults for the parts of `Node` a node does not use."""
+
+    def routes(self) -> dict[str, Handler]:
+        return {}
+
+    def watches(self) -> list[str]:
+        return []
+
+    def answers(self) -> dict[str, Callable[[], list[Put]]]:
+        return {}
+
+    def start(self, now: float) -> list[Output]:
+        return []
+
+    def on_alive(self, event: Alive, now: float) -> list[Output]:
+        return []
+
+    def on_link(self, event: Link, now: float) -> list[Output]:
+        return []
+
+    def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None:
+        return None
+
+    def on_reply_done(self, selector: str, now: float) -> list[Output]:
+        return []
+
+    def wake_at(self) -> float:
+        return NEVER
+
+    def tick(self, now: float) -> list[Output]:
+        return []
+
+    @property
+    def finished(self) -> bool:
+        return False
+
+    def stop(self, now: float) -> list[Output]:
+        return []
+
+
+@dataclass
+class Drops:
+    """Messages dropped per key, each key's first reason logged once."""
+
+    counts: dict[str, int] = field(default_factory=dict)
+    reasons: dict[str, str] = field(default_factory=dict)
+
+    def add(self, key: str, reason: str) -> None:
+        if key not in self.counts:
+            self.reasons[key] = reason
+            log.warning("dropping message on %s: %s (logged once per key)", key, reason)
+        self.counts[key] = self.counts.get(key, 0) + 1
+
+    def decode(self, key: str, payload: bytes, decoder: Callable[[bytes, Limits | None], M],
+               limits: Limits | None) -> M | None:
+        try:
+            return decoder(payload, limits)
+        except BadMessage as exc:
+            self.add(key, str(exc))
+            return None

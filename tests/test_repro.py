@@ -1,0 +1,39 @@
+"""Lockstep over Zenoh with the CPU loaded by another process: every run identical
+to the in-memory one. The suite runs 3; bench/repro.py runs the issue's 30."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from swarmkit import SCENARIOS
+
+from swarm.launch import swarm_cmd
+from world.local import run_local
+from world.scenario import load_scenario
+
+SHORT = (SCENARIOS / "paper-1-one-target.toml").read_text().replace("time_limit = 300.0", "time_limit = 8.0")
+SAME = ("reach_time_s", "path_length_cm", "collisions", "steps", "reflex_steps")
+
+
+def figures(s: dict) -> dict:
+    return {k: s[k] for k in SAME} | {"gbest": {k: v for k, v in s["gbest"].items() if k != "gbest_delay_sum_s"}}
+
+
+def test_same_seed_over_zenoh_under_load_is_the_in_memory_run(tmp_path):
+    sc = tmp_path / "short.toml"
+    sc.write_text(SHORT)
+    assert "time_limit = 8.0" in SHORT
+    ref = figures(run_local(load_scenario(sc, 5))[0])
+    assert ref["gbest"]["gbest_heard"] > 500  # claims flow every step: room for them to overtake
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        for i in range(3):
+            out = tmp_path / f"run{i}"
+            subprocess.run(swarm_cmd("run", str(sc), "--seed", "5", "--out", str(out)), check=True,
+                           capture_output=True, timeout=180)
+            assert figures(json.loads((out / "summary.json").read_text())) == ref, f"run {i} differs"
+    finally:
+        burner.kill()
+        burner.wait()

@@ -1,0 +1,353 @@
+"""The world as an I/O-free node: the arena, the overhead camera and the radios.
+
+It puts exactly what the tracker (frames) and the gateway (sensor reports)
+put, and takes the wheel commands the gateway would forward. Lockstep: put
+step k, wait for each live agent's command for k (or `lockstep_timeout`,
+which counts as stop), advance. Real time: `step` ticks, latest command wins,
+a command older than `command_timeout` means stop. When the router link goes
+(agents/runtime.Link) the run is held; agents it hid get a while to return.
+At the end it gathers every process's stats, then announces the end on
+keys.END. Clocks, files and the terminal belong to its runner (world/node.py,
+world/local.py); `now` is the runner's clock in seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from agents import keys
+from agents.const import LOSS_CONFIRM, READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
+from agents.messages import Frame, RunEnd, SensorReport, Stats, WheelCommand
+from agents.runtime import NEVER, Alive, Drops, Get, Handler, Link, NodeBase, Output, Put, Token
+from world.record import edge_totals, percentiles
+from world.scenario import Scenario
+from world.sim import Arena, make_arena
+
+log = logging.getLogger(__name__)
+
+STATS_GATHER = 1.0  # s wall, the end-of-run get for every process's stats
+PROGRESS_PERIOD = 1.0  # s wall
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    wait_agents: int | None = None  # agents alive before the first step; default all
+    ready_timeout: float = READY_TIMEOUT  # s wall
+    allow_missing: bool = False  # run on when expected agents never appeared
+    epoch: int = 1  # this run of the world (its start time in ns over Zenoh): frames carry it
+
+
+class WorldNode(NodeBase):
+    def __init__(self, sc: Scenario, opts: WorldOptions = WorldOptions(),
+                 on_step: Callable[[WorldNode, dict[int, tuple[float, float]]], None] | None = None,
+                 progress: Callable[[WorldNode, bool], None] | None = None, arena: Arena | None = None) -> None:
+        self.sc, self.opts = sc, opts
+        self.arena = arena if arena is not None else make_arena(sc)
+        self.on_step, self.progress = on_step, progress  # the runner's I/O: checkpoint, terminal
+        self.drops = Drops()
+        self.want = sc.robots if opts.wait_agents is None else opts.wait_agents
+        self.alive: set[int] = set()
+        self.ever_alive: set[int] = set()
+        self.latest: dict[int, tuple[WheelCommand, float]] = {}  # robot -> command, time received
+        self.applied: set[int] = set()  # robots whose fresh command the last step applied
+        self.missed = 0  # lockstep commands that timed out
+        self.late_ticks = 0
+        self.missed_ticks = 0  # real time: (tick, robot) pairs whose command came too late
+        self.lost: list[int] = []
+        self.sent_at: dict[int, float] = {}  # frame seq -> when it was put (real time: this tick's)
+        self.latency: list[float] = []  # s, frame put -> that robot's command received
+        # Agents whose tokens vanished while we had no router: an outage, not deaths
+        # (every token looks deleted when the router dies, PLATFORM.md).
+        self.unheard: set[int] = set()
+        self.suspects: dict[int, float] = {}  # robot -> when its token vanished while linked
+        self.linked = True
+        self.outages: list[dict[str, float]] = []
+        self.resumed_at: list[float] = []
+        self.agent_stats: dict[str, Stats] = {}
+        self.phase = "ready"  # ready, running, held, rejoin, gathering, done
+        self.deadline = NEVER  # when the current phase's wait ends
+        self.down_at = self.back_at = 0.0
+        self.start_at = self.wall0 = 0.0
+        self.progress_at = NEVER
+        self.end_reason = ""
+        self.summary: dict[str, Any] | None = None
+        self.path_end_at: float | None = None  # s simulated: every moving target at its path's end
+
+    # --- the node interface -------------------------------------------------------
+    def routes(self) -> dict[str, Handler]:
+        return {keys.CMD_ALL: self._cmd}
+
+    def watches(self) -> list[str]:
+        return [keys.ALIVE_AGENTS]
+
+    def answers(self) -> dict[str, Callable[[], list[Put]]]:
+        key = keys.stats_key(keys.ROLE_WORLD, 0)
+        return {key: lambda: [Put(key, self.stats().encode())]}
+
+    def start(self, now: float) -> list[Output]:
+        self.start_at = now
+        self.deadline = now + self.opts.ready_timeout
+        return [Token(keys.alive_key(keys.ROLE_WORLD, 0), True), *self._maybe_begin(now)]
+
+    def wake_at(self) -> float:
+        first_suspect = min(self.suspects.values(), default=NEVER) + LOSS_CONFIRM
+        return min(self.deadline, first_suspect, self.progress_at)
+
+    @property
+    def finished(self) -> bool:
+        return self.phase == "done"
+
+    def on_alive(self, event: Alive, now: float) -> list[Output]:
+        if self.phase == "done":
+            return []  # agents leaving once the run is over are not lost
+        try:
+            _, ident = keys.alive_role_id(event.key)
+            robot = int(ident)
+        except ValueError:
+            self.drops.add(event.key, "malformed liveliness key")
+            return []
+        if event.alive:
+            self.alive.add(robot)
+            self.ever_alive.add(robot)
+            self.unheard.discard(robot)
+            self.suspects.pop(robot, None)
+        elif robot in self.alive and not self.linked:
+            self.alive.discard(robot)
+            self.unheard.add(robot)
+        elif robot in self.alive:
+            # Its robot stops now; whether the agent died or the router did is known
+            # only once the link's fate has reached us too (see _confirm_losses).
+            self.alive.discard(robot)
+            self.suspects[robot] = now
+        if self.phase == "ready":
+            return self._maybe_begin(now)
+        if self.phase == "rejoin" and not self.unheard:
+            return self._rejoined(now)
+        if self.phase == "running" and self.sc.clock == "lockstep" and self._all_answered():
+            return self._advance(now)
+        return []
+
+    def on_link(self, event: Link, now: float) -> list[Output]:
+        self.linked = event.up
+        if event.up and self.phase == "held":
+            return self._router_back(now)
+        return []
+
+    def tick(self, now: float) -> list[Output]:
+        if now >= self.progress_at and self.progress is not None:
+            self.progress_at = now + PROGRESS_PERIOD
+            self.progress(self, False)
+        if self.suspects:
+            self._confirm_losses(now)
+        if now < self.deadline:
+            return []
+        if self.phase == "ready":
+            return self._begin(now)
+        if self.phase == "running" and self.sc.clock == "lockstep":
+            self.missed += len(self._pending())
+            return self._advance(now)
+        if self.phase == "running":
+            return self._realtime_tick(now)
+        if self.phase == "held":
+            return self._router_back(now)  # it never came back: count who is missing and go on
+        if self.phase == "rejoin":
+            return self._rejoined(now)
+        if self.phase == "gathering":
+            return self.on_reply_done(keys.STATS_ALL, now)
+        return []
+
+    def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None:
+        msg = self.drops.decode(key, payload, Stats.decode, None)
+        if msg is not None:
+            # Named by the key the router let it answer on, not by what the payload says.
+            self.agent_stats[keys.stats_process(key)] = msg
+
+    def on_reply_done(self, selector: str, now: float) -> list[Output]:
+        if self.phase != "gathering":
+            return []
+        self.phase, self.deadline = "done", NEVER
+        self.summary = self.make_summary(now - self.wall0)
+        return [Put(keys.END, RunEnd(self.end_reason, self.arena.t).encode()),
+                Token(keys.alive_key(keys.ROLE_WORLD, 0), False)]
+
+    def stop(self, now: float) -> list[Output]:
+        if self.summary is None:  # stopped by a signal: a summary without the others' stats
+            self._confirm_losses(now, final=True)
+            self.end_reason = self.end_reason or "stopped"
+            self.summary = self.make_summary(now - self.wall0)
+        return [Token(keys.alive_key(keys.ROLE_WORLD, 0), False)]
+
+    # --- starting -----------------------------------------------------------------
+    def _maybe_begin(self, now: float) -> list[Output]:
+        return self._begin(now) if len(self.alive) >= self.want else []
+
+    def _begin(self, now: float) -> list[Output]:
+        missing = self.want - len(self.alive)
+        if missing > 0:
+            log.warning("only %d of %d agents alive after %.0f s%s", len(self.alive), self.want,
+                        self.opts.ready_timeout, "; starting anyway" if self.opts.allow_missing else "")
+            if not self.opts.allow_missing:
+                self.end_reason = "expected agents never appeared"
+                return self._end(now)
+        self.phase = "running"
+        self.wall0 = now
+        if self.progress is not None:
+            self.progress_at = now + PROGRESS_PERIOD
+        return self._next(now)
+
+    # --- stepping -----------------------------------------------------------------
+    def _cmd(self, key: str, payload: bytes, now: float) -> list[Output]:
+        cmd = self.drops.decode(key, payload, WheelCommand.decode, self.sc.limits)
+        if cmd is None:
+            return []
+        if keys.cmd_key(cmd.robot) != key:
+            self.drops.add(key, f"command for robot {cmd.robot} on the wrong key")
+            return []
+        self.latest[cmd.robot] = (cmd, now)
+        sent = self.sent_at.get(cmd.seq)
+        if sent is not None:
+            self.latency.append(now - sent)
+        if self.phase == "running" and self.sc.clock == "lockstep" and self._all_answered():
+            return self._advance(now)
+        return []
+
+    def _answered(self, robot: int, k: int) -> bool:
+        got = self.latest.get(robot)
+        return got is not None and got[0].seq == k
+
+    def _pending(self) -> list[int]:
+        return [i for i in self.alive if not self._answered(i, self.arena.k)]
+
+    def _all_answered(self) -> bool:
+        return not self._pending()
+
+    def _advance(self, now: float) -> list[Output]:
+        """Lockstep: apply the commands for this step, then on to the next."""
+        k = self.arena.k
+        cmds = {i: (c.left, c.right) for i, (c, _) in self.latest.items() if c.seq == k and i in self.alive}
+        self._step(cmds)
+        return self._next(now)
+
+    def _realtime_tick(self, now: float) -> list[Output]:
+        tick = self.deadline
+        if now - tick > self.sc.step:
+            self.late_ticks += 1
+        k = self.arena.k
+        self.missed_ticks += sum(not self._answered(i, k) for i in self.alive)
+        since = now - self.sc.command_timeout
+        self._step({i: (c.left, c.right) for i, (c, at) in self.latest.items() if at >= since})
+        return self._next(now, tick + self.sc.step)
+
+    def _step(self, cmds: dict[int, tuple[float, float]]) -> None:
+        self.applied = set(cmds)
+        self.arena.step(cmds)
+        moving = [m for m in self.arena.targets if m.moves]
+        if self.path_end_at is None and moving and all(m.started is not None and not m.moving for m in moving):
+            self.path_end_at = self.arena.t
+        if self.on_step is not None:
+            self.on_step(self, cmds)
+
+    def _next(self, now: float, tick: float | None = None) -> list[Output]:
+        """Put the next step (sensors, then the frame), or end the run."""
+        self._confirm_losses(now)
+        if self._over():
+            self.end_reason = ("time limit" if self.arena.t >= self.sc.time_limit - 1e-9
+                               else "target path end" if self.sc.until == "target-path-end" else "all reached")
+            return self._end(now)
+        if not self.linked:
+            self.phase, self.down_at, self.deadline = "held", now, now + ROUTER_OUTAGE_WAIT
+            log.warning("router lost at t=%.2f s; holding the run", self.arena.t)
+            return []
+        a, k = self.arena, self.arena.k
+        puts: list[Output] = [Put(keys.sensors_key(i), self._report(i).encode()) for i in range(a.n)]
+        puts.append(Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode()))
+        self.sent_at = {k: now}  # only this step's answers count towards latency
+        if self.sc.clock == "lockstep":
+            self.deadline = now + self.sc.lockstep_timeout
+        else:
+            self.deadline = (now if tick is None else tick) + self.sc.step
+        return puts
+
+    def _report(self, i: int) -> SensorReport:
+        # The reflex runs only on a fresh command (agents/messages.py), as in the body.
+        bits = int(self.arena.sensors[i])
+        got = self.latest.get(i)
+        return SensorReport(i, bits, bits != 0 and i in self.applied, got[0].seq if got else 0, self.arena.t)
+
+    def _over(self) -> bool:
+        if self.arena.t >= self.sc.time_limit - 1e-9:
+            return True
+        if self.sc.until == "target-path-end":
+            return self.path_end_at is not None and self.arena.t >= self.path_end_at + self.sc.hold - 1e-9
+        return self._done()
+
+    def _done(self) -> bool:
+        """Every robot whose agent is (or was never yet) alive has reached a target."""
+        arena = self.arena
+        lost = set(self.lost) - self.alive
+        return all(arena.reach_time[i] is not None for i in range(arena.n) if i not in lost)
+
+    def _end(self, now: float) -> list[Output]:
+        self._confirm_losses(now, final=True)
+        self.phase, self.deadline = "gathering", now + STATS_GATHER + 1.0
+        if self.progress is not None:
+            self.progress(self, True)
+        return [Get(keys.STATS_ALL, STATS_GATHER)]
+
+    # --- surviving faults ---------------------------------------------------------
+    def _confirm_losses(self, now: float, final: bool = False) -> None:
+        """A token that vanished while the link still looked up is a lost agent once
+        LOSS_CONFIRM has passed with the link up; if the link went meanwhile, it was
+        the router dying (every token vanishes then) and the agent may come back."""
+        for robot, at in list(self.suspects.items()):
+            if not self.linked:
+                self.unheard.add(robot)
+            elif final or now - at >= LOSS_CONFIRM:
+                self.lost.append(robot)
+                log.warning("agent %d lost at t=%.2f s; its robot stops", robot, self.arena.t)
+            else:
+                continue
+            del self.suspects[robot]
+
+    def _router_back(self, now: float) -> list[Output]:
+        self.phase, self.back_at, self.deadline = "rejoin", now, now + REJOIN_WAIT
+        return self._rejoined(now) if not self.unheard else []
+
+    def _rejoined(self, now: float) -> list[Output]:
+        for robot in sorted(self.unheard):
+            self.lost.append(robot)
+            log.warning("agent %d did not come back after the router did; its robot stops", robot)
+        self.unheard.clear()
+        self.outages.append({"at_s": round(self.arena.t, 3), "router_down_s": round(self.back_at - self.down_at, 3),
+                             "rejoined_s": round(now - self.down_at, 3)})
+        log.info("router back after %.2f s, agents after %.2f s", self.back_at - self.down_at, now - self.down_at)
+        self.phase = "running"
+        return self._next(now)
+
+    # --- the record ---------------------------------------------------------------
+    def stats(self) -> Stats:
+        return Stats(f"{keys.ROLE_WORLD}/0", dict(self.drops.counts),
+                     {"steps": float(self.arena.k), "missed_commands": float(self.missed)})
+
+    def make_summary(self, wall: float) -> dict[str, Any]:
+        others = {name: st for name, st in self.agent_stats.items() if name != f"{keys.ROLE_WORLD}/0"}
+        dropped = {name: st.dropped for name, st in sorted(others.items())}
+        dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
+        expected = list(range(self.want)) if self.opts.wait_agents is None else []
+        return self.arena.record(wall, dropped) | {
+            "missed_commands": self.missed,
+            "late_ticks": self.late_ticks,
+            "missed_ticks": self.missed_ticks,
+            "latency_ms": percentiles(self.latency),
+            "lost_agents": sorted(set(self.lost)),
+            "router_outages": self.outages,
+            "resumed_at_s": self.resumed_at,
+            "agents": {"expected": self.want, "present": sorted(self.ever_alive),
+                       "never_appeared": [i for i in expected if i not in self.ever_alive]},
+            "end": self.end_reason,
+            "target_path_end_s": None if self.path_end_at is None else round(self.path_end_at, 3),
+            "gbest": edge_totals([st.figures for st in others.values()]),
+        }
