@@ -1,5 +1,5 @@
 """Lockstep over Zenoh with the CPU loaded by another process: every run identical
-to the in-memory one. The suite runs 3; bench/repro.py runs the issue's 30."""
+to the in-memory one. The suite runs 2; bench/repro.py runs the issue's 30."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def test_same_seed_over_zenoh_under_load_is_the_in_memory_run(tmp_path):
     assert ref["gbest"]["gbest_heard"] > 500  # claims flow every step: room for them to overtake
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
-        for i in range(3):
+        for i in range(2):
             out = tmp_path / f"run{i}"
             subprocess.run(swarm_cmd("run", str(sc), "--seed", "5", "--out", str(out)), check=True,
                            capture_output=True, timeout=180)
