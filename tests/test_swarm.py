@@ -177,3 +177,23 @@ def test_a_busy_port_is_the_message_not_see_logs(tmp_path):
     assert router.stderr.strip().count("\n") == 0, router.stderr
     assert run.returncode == 1
     assert f"127.0.0.1:{port}" in run.stderr and "Address already in use" in run.stderr, run.stderr
+
+
+def test_the_by_hand_example_ends_with_every_agent_gone(fleet, router, tmp_path):
+    # README's by-hand run: the world announces the end on swarm/end; agents exit 0 by
+    # themselves, except one told --stay.
+    sc = tmp_path / "short.toml"
+    sc.write_text(PAPER1.read_text().replace("time_limit = 300.0", "time_limit = 2.0"))
+    for i in range(6):
+        stay = ["--stay"] if i == 5 else []
+        fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(sc), *stay,
+                                            *client_args(router)))
+    fleet.start("world", swarm_cmd("world", str(sc), "--out", str(tmp_path / "out"), *client_args(router)))
+    fleet.children["world"].proc.wait(timeout=120)
+    assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
+    wait_for(lambda: all(fleet.children[f"agent/{i}"].proc.poll() is not None for i in range(5)), 20,
+             "the agents to exit at the end of the run")
+    assert [fleet.children[f"agent/{i}"].proc.returncode for i in range(5)] == [0] * 5
+    assert fleet.children["agent/5"].proc.poll() is None, "--stay keeps an agent running"
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["end"] == "time limit" and summary["agents"]["never_appeared"] == []
