@@ -32,6 +32,7 @@ class MemoryBus:
         self.dead: set[int] = set()  # ids of nodes that no longer run (killed or frozen)
         self._owned: dict[int, set[str]] = {}  # node id -> the tokens it declared
         self._handlers: dict[str, list[tuple[Node, Handler]]] = {}  # concrete key -> who hears it
+        self._routes = [(n, list(n.routes().items())) for n in self.nodes]
 
     # --- driving ------------------------------------------------------------------
     def run(self, until: Callable[[], bool] | None = None) -> None:
@@ -43,7 +44,7 @@ class MemoryBus:
     def pump(self, until: Callable[[], bool] | None = None) -> None:
         """Deliver and fire timers until `until()` holds; without one, until every node
         is finished (or nothing will ever happen again), then stop them all."""
-        while not (until() if until else all(n.finished for n in self._live())):
+        while not (until() if until else (not self.queue and all(n.finished for n in self._live()))):
             if self.queue:
                 self._deliver(*self.queue.popleft())
                 continue
@@ -128,7 +129,7 @@ class MemoryBus:
                 self.tap(item.key, item.payload, self.now)
             hs = self._handlers.get(item.key)
             if hs is None:
-                hs = self._handlers[item.key] = [(n, h) for n in self.nodes for expr, h in n.routes().items()
+                hs = self._handlers[item.key] = [(n, h) for n, routes in self._routes for expr, h in routes
                                                  if matches(expr, item.key)]
             for n, h in hs:
                 if id(n) not in self.dead:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import TypeVar
 
 from agents import keys
 from agents.agent import AgentCore
@@ -28,14 +29,32 @@ log = logging.getLogger(__name__)
 AGENT_FIGURES = ("steps", "stale_frames", "replayed_frames", "generation", "gbest_at_join", "peers_alive",
                  "peers_lost", "claims_rejected")
 STATS_OWN = keys.stats_key(keys.ROLE_AGENT, "*")  # one get serves every agent of a process
-# The last frame decoded in this process, so a host's hundred agents decode it once:
-# every runner hands them the same bytes object. [payload, limits, frame or error]
-_FRAME_CACHE: list[object] = [None, None, None]
+# The last payload of each kind decoded in this process, so a host's hundred agents
+# decode a frame or a claim once: every runner hands them the same bytes object.
+_LAST: dict[type, tuple[bytes, Limits, object]] = {}
+M = TypeVar("M", Frame, GBest)
+
+
+def decode_shared(drops: Drops, key: str, payload: bytes, kind: type[M], limits: Limits) -> M | None:
+    """`kind.decode(payload, limits)`, once per payload object however many agents ask;
+    a bad one is counted in each asker's drops."""
+    last = _LAST.get(kind)
+    if last is None or last[0] is not payload or last[1] != limits:
+        try:
+            got: object = kind.decode(payload, limits)
+        except BadMessage as exc:
+            got = exc
+        last = _LAST[kind] = (payload, limits, got)
+    if isinstance(last[2], BadMessage):
+        drops.add(key, str(last[2]))
+        return None
+    assert isinstance(last[2], kind)
+    return last[2]
 
 
 def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBest | None:
     """A gBest claim from the bus, or None (counted) if bad or on another target's key."""
-    msg = drops.decode(key, payload, GBest.decode, limits)
+    msg = decode_shared(drops, key, payload, GBest, limits)
     if msg is not None and keys.gbest_key(msg.target) != key:
         drops.add(key, f"claim for target {msg.target} on the wrong key")
         return None
@@ -137,7 +156,7 @@ class AgentNode(NodeBase):
 
     # --- handlers -----------------------------------------------------------------
     def _frame(self, key: str, payload: bytes, now: float) -> list[Output]:
-        frame = self._decode_frame(key, payload)
+        frame = decode_shared(self.drops, key, payload, Frame, self.cfg.limits)
         if frame is None:
             return []
         if not frame.advances(*self.last):
@@ -156,20 +175,6 @@ class AgentNode(NodeBase):
             puts.append(Put(keys.gbest_key(out.claim.target), out.claim.encode()))
         puts.append(Put(keys.cmd_key(self.robot), out.command.encode()))
         return puts
-
-    def _decode_frame(self, key: str, payload: bytes) -> Frame | None:
-        c, lim = _FRAME_CACHE, self.cfg.limits
-        if c[0] is not payload or c[1] != lim:
-            try:
-                got: Frame | BadMessage = Frame.decode(payload, lim)
-            except BadMessage as exc:
-                got = exc
-            c[:] = [payload, lim, got]
-        if isinstance(c[2], BadMessage):
-            self.drops.add(key, str(c[2]))
-            return None
-        assert isinstance(c[2], Frame)
-        return c[2]
 
     def _sensors(self, key: str, payload: bytes, now: float) -> list[Output]:
         report = self.drops.decode(key, payload, SensorReport.decode, self.cfg.limits)

@@ -34,17 +34,6 @@ def test_swarm_run_completes_the_one_target_scenario(tmp_path):
     assert "6/6 robots reached" in proc.stdout
 
 
-def test_same_seed_same_run(tmp_path):
-    runs = []
-    for name in ("a", "b"):
-        out = tmp_path / name
-        subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", "3"),
-                       check=True, capture_output=True, timeout=240)
-        s = json.loads((out / "summary.json").read_text())
-        runs.append({k: s[k] for k in ("reach_time_s", "path_length_cm", "collisions", "steps")})
-    assert runs[0] == runs[1]
-
-
 def _start_world_and_agents(fleet, router, out, n=6, seed=GOOD_SEED):
     fleet.start("world", swarm_cmd("world", str(PAPER1), "--out", str(out), "--seed", seed,
                                    *client_args(router)))

@@ -53,6 +53,7 @@ class WorldNode(NodeBase):
         self.ever_alive: set[int] = set()
         self.latest: dict[int, tuple[WheelCommand, float]] = {}  # robot -> command, time received
         self.applied: set[int] = set()  # robots whose fresh command the last step applied
+        self.waiting: set[int] = set()  # lockstep: live robots yet to answer this step
         self.missed = 0  # lockstep commands that timed out
         self.late_ticks = 0
         self.missed_ticks = 0  # real time: (tick, robot) pairs whose command came too late
@@ -116,11 +117,13 @@ class WorldNode(NodeBase):
             self.suspects.pop(robot, None)
         elif robot in self.alive and not self.linked:
             self.alive.discard(robot)
+            self.waiting.discard(robot)  # a lost agent is not waited for
             self.unheard.add(robot)
         elif robot in self.alive:
             # Its robot stops now; whether the agent died or the router did is known
             # only once the link's fate has reached us too (see _confirm_losses).
             self.alive.discard(robot)
+            self.waiting.discard(robot)
             self.suspects[robot] = now
         if self.phase == "ready":
             return self._maybe_begin(now)
@@ -207,6 +210,8 @@ class WorldNode(NodeBase):
             self.drops.add(key, f"command for robot {cmd.robot} on the wrong key")
             return []
         self.latest[cmd.robot] = (cmd, now)
+        if cmd.seq == self.arena.k:
+            self.waiting.discard(cmd.robot)
         sent = self.sent_at.get(cmd.seq)
         if sent is not None:
             self.latency.append(now - sent)
@@ -219,10 +224,10 @@ class WorldNode(NodeBase):
         return got is not None and got[0].seq == k
 
     def _pending(self) -> list[int]:
-        return [i for i in self.alive if not self._answered(i, self.arena.k)]
+        return sorted(self.waiting)
 
     def _all_answered(self) -> bool:
-        return not self._pending()
+        return not self.waiting
 
     def _advance(self, now: float) -> list[Output]:
         """Lockstep: apply the commands for this step, then on to the next."""
@@ -265,6 +270,7 @@ class WorldNode(NodeBase):
         puts: list[Output] = [Put(keys.sensors_key(i), self._report(i).encode()) for i in range(a.n)]
         puts.append(Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode()))
         self.sent_at = {k: now}  # only this step's answers count towards latency
+        self.waiting = {i for i in self.alive if not self._answered(i, k)}
         if self.sc.clock == "lockstep":
             self.deadline = now + self.sc.lockstep_timeout
         else:
