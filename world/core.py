@@ -22,7 +22,7 @@ from agents import keys
 from agents.const import LOSS_CONFIRM, READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
 from agents.messages import Frame, RunEnd, SensorReport, Stats, WheelCommand
 from agents.runtime import NEVER, Alive, Drops, Get, Handler, Link, NodeBase, Output, Put, Token
-from world.record import edge_totals, percentiles
+from world.record import run_summary
 from world.scenario import Scenario
 from world.sim import Arena, make_arena
 
@@ -339,21 +339,4 @@ class WorldNode(NodeBase):
                      {"steps": float(self.arena.k), "missed_commands": float(self.missed)})
 
     def make_summary(self, wall: float) -> dict[str, Any]:
-        others = {name: st for name, st in self.agent_stats.items() if name != f"{keys.ROLE_WORLD}/0"}
-        dropped = {name: st.dropped for name, st in sorted(others.items())}
-        dropped[f"{keys.ROLE_WORLD}/0"] = dict(self.drops.counts)
-        expected = list(range(self.want)) if self.opts.wait_agents is None else []
-        return self.arena.record(wall, dropped) | {
-            "missed_commands": self.missed,
-            "late_ticks": self.late_ticks,
-            "missed_ticks": self.missed_ticks,
-            "latency_ms": percentiles(self.latency),
-            "lost_agents": sorted(set(self.lost)),
-            "router_outages": self.outages,
-            "resumed_at_s": self.resumed_at,
-            "agents": {"expected": self.want, "present": sorted(self.ever_alive),
-                       "never_appeared": [i for i in expected if i not in self.ever_alive]},
-            "end": self.end_reason,
-            "target_path_end_s": None if self.path_end_at is None else round(self.path_end_at, 3),
-            "gbest": edge_totals([st.figures for st in others.values()]),
-        }
+        return run_summary(self, wall)
