@@ -20,7 +20,7 @@ from typing import Any
 
 from agents import const
 from agents.config import CONTROLLERS, TOPOLOGIES, ControllerConfig, SharingConfig
-from world.scenario import CLOCKS, Scenario
+from world.scenario import CLOCKS, UNTILS, Scenario
 
 _C, _S = ControllerConfig(), SharingConfig()
 
@@ -79,6 +79,11 @@ KEYS: tuple[Key, ...] = (
     _c("lookahead", "number", "cm", 0.0, None, "how far ahead 'near an obstacle' looks"),
     _c("resample", "integer", "", 0, None, "new random draws when the next position is near an obstacle"),
     _c("park_margin", "number", "cm", 0.0, None, "inside the target edge where a robot stops"),
+    Key("until", "string", "", "all-reached", choices=UNTILS,
+        text="when the run stops besides its time limit: every robot reached, or a moving target's path ended",
+        get=lambda sc: sc.until),
+    Key("hold", "number", "s simulated", 0.0, 0.0, text="the run goes on this long after `until` is met",
+        get=lambda sc: sc.hold),
     Key("clock.mode", "string", "", "lockstep", choices=CLOCKS, text="`--lockstep` / `--realtime` override it",
         get=lambda sc: sc.clock),
     Key("clock.step", "number", "s", const.SAMPLE_TIME, 0.001, 1.0, text="simulated time per world step",

@@ -96,8 +96,8 @@ def load_scenario(path: str | Path, seed: int | None = None, clock: str | None =
         obstacles.append(_rect(ot, "rect", limits))
     _check_obstacles(t, obstacles, home, targets)
     until = t.text("until", "all-reached", UNTILS)
-    if until == "target-path-end" and not any(s.path and s.speed > 0 for s in targets):
-        raise t.fail("until", "target-path-end needs a target with a path and a speed")
+    if until == "target-path-end" and not any(s.path for s in targets):
+        raise t.fail("until", "target-path-end needs a target with a path")
     clk = t.table("clock")
     clk.reject_unknown({"mode", "step", "lockstep_timeout", "command_timeout"})
     return Scenario(
