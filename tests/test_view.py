@@ -37,8 +37,8 @@ def test_snapshot_has_every_robot_at_its_latest_pose_and_the_best_claim() -> Non
     st.on_alive(keys.alive_key(keys.ROLE_AGENT, 1), False)
     st.on_frame(frame(1, 6))
     st.on_frame(frame(2, 6, 0.04))  # only the latest frame is drawn
-    st.on_gbest(keys.gbest_key(0), GBest(0, 3, 12.0, 140.0, 95.0, 0.04).encode())
-    st.on_gbest(keys.gbest_key(0), GBest(0, 4, 30.0, 120.0, 95.0, 0.04).encode())  # worse: ignored
+    st.on_gbest(keys.gbest_key(0), GBest(0, 3, 12.0, 140.0, 95.0, 0.04, 1).encode())
+    st.on_gbest(keys.gbest_key(0), GBest(0, 4, 30.0, 120.0, 95.0, 0.04, 1).encode())  # worse: ignored
     st.on_gbest(keys.gbest_key(0), b"\x00junk")
     st.on_stats(keys.stats_key(keys.ROLE_WORLD, 0), Stats("world/0", {"swarm/cmd/9": 2}, {"steps": 5}).encode())
     s = st.snapshot()
