@@ -11,10 +11,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from agents import const
+from agents import const, registry
 from agents.messages import Limits
 
-CONTROLLERS = ("paper", "improved")
 TOPOLOGIES = ("global", "radius", "ring", "none")
 
 
@@ -180,8 +179,13 @@ class ControllerConfig:
         known = {f.name for f in fields(cls)}
         t.reject_unknown(known)
         d = cls()
+        name = t.text("name", d.name)
+        try:  # found now, so a run fails before it starts and names the key
+            registry.resolve(name)
+        except registry.ControllerNotFound as exc:
+            raise t.fail("name", str(exc)) from None
         return cls(
-            name=t.text("name", d.name, CONTROLLERS),
+            name=name,
             w=t.num("w", d.w, 0.0, 1.5), c1=t.num("c1", d.c1, 0.0, 10.0), c2=t.num("c2", d.c2, 0.0, 10.0),
             v_max=t.num("v_max", d.v_max, 0.1, const.V_MAX),
             sample_time=t.num("sample_time", d.sample_time, 0.001, 1.0),

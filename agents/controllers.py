@@ -1,111 +1,33 @@
-"""Controllers: one `step(Observation) -> Decision` each, built from `agents.laws`.
+"""The paper's controller, one `step(Observation) -> Decision` built from `agents.laws`.
 
 A controller holds only its robot's own memory (PSO velocity, pBest per
 target, sensed obstacles) and its own random generator; everything else comes
-in the observation. No I/O here: the agent node feeds it and publishes.
+in the observation (agents/protocol.py). No I/O here: the agent node feeds it
+and publishes. The protocol types and `make_controller` are re-exported here
+for the callers that import them from this module.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import ClassVar, Protocol
+from typing import ClassVar
 
 import numpy as np
 
 from agents import const, laws
 from agents.config import ControllerConfig
-from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_RANGE
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
 from agents.laws import Vec
-from agents.messages import GBest, Pose, Target
+from agents.messages import GBest, Target
+from agents.protocol import STOP, Controller, Decision, Observation, Range
+from agents.registry import make_controller
+from agents.steering import Drift, ObstacleMemory, free_heading, settle
+
+__all__ = ["STOP", "Controller", "Decision", "Observation", "PaperController", "Range", "make_controller"]
 
 SENSOR_BITS = const.SENSOR_BITS  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
 ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
-HEADING_STEP = math.pi / 16  # rad between the headings tried when the way is blocked
-DRIFT_PROGRESS = 1.0  # cm nearer the target than at the obstacle ends a drift
-DRIFT_GIVE_UP = 20.0  # s of drifting before trying afresh
-
-
-@dataclass(frozen=True)
-class Range:
-    """What the paper says a robot knows of a target: how far its centre is (cm),
-    and how big the area is (cm)."""
-
-    target: int
-    distance: float
-    radius: float
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What one robot knows at one sampling instant. `targets` carries the target
-    positions Eq. (4) needs; a controller that keeps to the paper's stricter word
-    (distances only) reads `ranges` and never `targets`."""
-
-    robot: int
-    stamp: float  # s, the frame's time
-    pose: Pose
-    others: tuple[Pose, ...]  # other robots whose poses are fresh
-    targets: tuple[Target, ...]
-    sensors: int  # bits as the robot reported them
-    gbest: Mapping[int, GBest]  # best claim known per target
-    ranges: tuple[Range, ...] = ()
-    heard: tuple[GBest, ...] = ()  # claims taken since the last sampling: others' ranges at known spots
-
-
-@dataclass(frozen=True)
-class Decision:
-    left: float  # cm/s
-    right: float  # cm/s
-    target: int | None = None
-    claim: GBest | None = None  # publish: our pBest beats the gBest we know
-    reference: Vec | None = None  # P(t+H), for plots and tests
-
-
-class Controller(Protocol):
-    # Whether `Observation.heard` should carry every checked claim; when False the agent
-    # checks only claims that beat its gBest, which keeps a flood of claims cheap.
-    HEARS_ALL_CLAIMS: ClassVar[bool]
-    # cm: other robots further away than this cannot change a decision, so the agent
-    # hands over only those (from a neighbour grid); math.inf for every robot.
-    SIGHT: ClassVar[float]
-
-    def step(self, obs: Observation) -> Decision: ...
-
-
-STOP = Decision(0.0, 0.0)
-
-
-@dataclass
-class ObstacleMemory:
-    """Points where the robot's sensors fired, kept for a while (they may be robots that move on)."""
-
-    keep: float  # s
-    # Half-width of the strip checked ahead. The sensors' reach (8.5 cm) keeps a robot
-    # that follows a wall out of its sensors' range; less lets a robot that has sensed
-    # walls all round (a corner) still find a way out.
-    width: float = ROBOT_RADIUS + SENSOR_RANGE  # cm
-    points: list[tuple[float, float, float]] = field(default_factory=list)  # x, y, time
-
-    def sense(self, pose: Pose, bits: int, now: float, robots: tuple[Pose, ...]) -> None:
-        """Remember where a firing sensor points, unless a robot we can see explains it:
-        robots move on, walls and obstacles stay."""
-        self.points = [p for p in self.points if now - p[2] <= self.keep]
-        reach = ROBOT_RADIUS + SENSOR_RANGE
-        for bit, angle in zip(SENSOR_BITS, SENSOR_ANGLES, strict=True):
-            if bits & bit:
-                a = pose.theta + angle
-                q = (pose.x + reach * math.cos(a), pose.y + reach * math.sin(a))
-                if all(laws.distance(q, (r.x, r.y)) > ROBOT_DIAMETER for r in robots):
-                    self.points.append((q[0], q[1], now))
-
-    def blocked(self, p: Vec, direction: float, lookahead: float) -> bool:
-        """Sect. 3.4's "near an obstacle area": a remembered point lies in the corridor
-        the robot's body would sweep over the next `lookahead` cm."""
-        return laws.corridor_blocked(p, direction, ((x, y) for x, y, _ in self.points),
-                                     self.width, lookahead)
 
 
 def target_of(targets: tuple[Target, ...], p: Vec) -> tuple[Target, float] | None:
@@ -203,76 +125,3 @@ class PaperController:
         return math.atan2(v[1], v[0]) if laws.norm(v) > 1e-9 else fallback
 
 
-@dataclass
-class Drift:
-    """Sect. 1's "circular drift" round an obstacle, read as a bug algorithm: keep to
-    one side of the obstacle, heading as near the target as the way allows, until the
-    robot is nearer the target than where the obstacle stopped it. Without the side
-    and the exit rule, the pull back to pBest swings a robot to and fro in front of
-    the obstacle for ever (a local minimum of the distance)."""
-
-    active: bool = False
-    side: int = 0  # +1 round to the left, -1 to the right
-    hit_distance: float = math.inf  # cm to the target where the obstacle was met
-    since: float = 0.0  # s
-
-    def heading(self, toward: float, distance: float, blocked: Callable[[float], bool], now: float) -> float:
-        if self.active and (distance < self.hit_distance - DRIFT_PROGRESS or now - self.since > DRIFT_GIVE_UP):
-            self.active = False
-        if not self.active:
-            self.active, self.side, self.hit_distance, self.since = True, 0, distance, now
-        if not blocked(toward):
-            return toward
-        found = free_heading(toward, blocked, self.side)
-        if found is None and self.side != 0:  # that side is closed (a corner): try the other
-            self.side = -self.side
-            found = free_heading(toward, blocked, self.side)
-        if found is None:
-            self.side = 0
-            return laws.wrap(toward + math.pi)
-        if self.side == 0:
-            self.side = 1 if laws.wrap(found - toward) > 0 else -1
-        return found
-
-
-def free_heading(heading: float, blocked: Callable[[float], bool], side: int = 0,
-                 span: float = math.pi) -> float | None:
-    """The unblocked direction nearest the wanted one, in 11.25 deg steps up to `span`
-    either way; only to one `side` (+1 left, -1 right) when given. None if all blocked."""
-    for k in range(1, int(span / HEADING_STEP + 1e-9) + 1):
-        for sign in ((1, -1) if side == 0 else (side,)):
-            h = heading + sign * k * HEADING_STEP
-            if not blocked(h):
-                return laws.wrap(h)
-    return None
-
-
-def settle(obs: Observation, centre: Vec, cfg: ControllerConfig) -> tuple[float, float]:
-    """Inside the target area: move on towards the centre, around robots already
-    there, so the rim stays free for those still coming; stop at the centre or when
-    every way inwards is taken."""
-    p = (obs.pose.x, obs.pose.y)
-    if laws.distance(p, centre) <= SETTLE_RADIUS:
-        return 0.0, 0.0
-    robots = [(r.x, r.y) for r in obs.others]
-
-    def blocked(direction: float) -> bool:
-        return laws.corridor_blocked(p, direction, robots, ROBOT_DIAMETER + 0.5, ROBOT_DIAMETER + 4.0)
-
-    heading: float | None = laws.bearing(p, centre)
-    assert heading is not None
-    if blocked(heading):
-        heading = free_heading(heading, blocked, span=math.pi / 2)
-        if heading is None:
-            return 0.0, 0.0
-    return laws.steer(obs.pose.theta, heading, cfg.v_max / 2, cfg.steer_gain)
-
-
-def make_controller(cfg: ControllerConfig, seed: int, robot: int) -> Controller:
-    """A controller with its own generator, seeded by the scenario seed and the robot id."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, robot]))
-    if cfg.name == "paper":
-        return PaperController(cfg, rng)
-    from agents.improved import ImprovedController
-
-    return ImprovedController(cfg, rng)

@@ -25,17 +25,10 @@ import numpy as np
 from agents import laws
 from agents.config import ControllerConfig
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
-from agents.controllers import (
-    STOP,
-    Decision,
-    Drift,
-    Observation,
-    ObstacleMemory,
-    free_heading,
-    settle,
-)
 from agents.laws import Vec
 from agents.messages import GBest, Pose
+from agents.protocol import STOP, Decision, Observation
+from agents.steering import Drift, ObstacleMemory, free_heading, settle
 
 WINDOW = 8.0  # s of ranges kept per target
 DECAY = 3.0  # s, older ranges weigh exp(-age/DECAY): a moving target's past is less sure
@@ -163,8 +156,8 @@ class ImprovedController:
     SIGHT: ClassVar[float] = math.inf  # free_spot reads every robot in the target area, however far
 
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
+        del rng  # nothing here is random; the protocol gives every controller one
         self.cfg = cfg
-        self.rng = rng  # unused: nothing here is random, but the contract gives one
         self.fits: dict[int, TargetFit] = {}
         # Obstacles do not move (robots are told apart), so points are kept for good and
         # the strip is narrower than the paper's, or a robot would wall itself in.

@@ -1,16 +1,18 @@
-"""One contract for every controller, and what sets the improved one apart."""
+"""One contract for every controller (agents/contract.py), shipped or a user's, and what sets the improved one apart."""
 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
-from agents import const
-from agents.config import ControllerConfig
-from agents.controllers import Observation, Range, make_controller
+from agents import contract, registry
+from agents.config import ConfigError, ControllerConfig, Table
 from agents.messages import GBest, Pose, Target
+from agents.protocol import Observation, Range
+from agents.registry import make_controller
 
 TARGET = Target(0, 150.0, 100.0, 25.0)
 
@@ -22,51 +24,57 @@ def observe(robot=0, t=0.0, x=20.0, y=20.0, theta=0.0, targets=(TARGET,), sensor
                        () if withhold_positions else tuple(targets), sensors, gbest or {}, ranges, tuple(heard))
 
 
-@pytest.fixture(params=["paper", "improved"])
-def name(request):
-    return request.param
+SHIPPED = registry.names()
+EXAMPLE = "examples.adaptive_pso:AdaptivePSO"
 
 
-def test_commands_stay_within_the_motor_limit_and_are_finite(name):
-    c = make_controller(ControllerConfig(name=name), seed=1, robot=0)
-    rng = np.random.default_rng(0)
-    for k in range(200):
-        x, y, th = rng.uniform(5, 195), rng.uniform(5, 145), rng.uniform(-math.pi, math.pi)
-        d = c.step(observe(t=k * 0.04, x=x, y=y, theta=th, sensors=int(rng.integers(0, 8))))
-        assert math.isfinite(d.left) and math.isfinite(d.right)
-        assert max(abs(d.left), abs(d.right)) <= const.V_MAX + 1e-9
+@pytest.mark.parametrize("check", contract.CHECKS, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("name", [*SHIPPED, EXAMPLE])
+def test_contract(name, check):
+    check(contract.maker(name))
 
 
-def test_same_seed_same_decisions(name):
-    def run(seed):
-        c = make_controller(ControllerConfig(name=name), seed=seed, robot=3)
-        return [(c.step(observe(t=k * 0.04, x=20 + k * 0.3, y=20 + k * 0.2, theta=0.5)).left) for k in range(50)]
+USER_CONTROLLER = """
+from typing import ClassVar
+from agents.protocol import Decision, Observation
 
-    assert run(7) == run(7)
+class Spin:
+    HEARS_ALL_CLAIMS: ClassVar[bool] = False
 
+    def __init__(self, cfg, rng):
+        self.cfg = cfg
 
-def test_a_robot_deep_inside_its_target_stands_still(name):
-    c = make_controller(ControllerConfig(name=name), seed=1, robot=0)
-    d = None
-    for k in range(20):  # the improved one needs a few ranges to place the target
-        d = c.step(observe(t=k * 0.04, x=TARGET.x + 1.0 - 0.01 * k, y=TARGET.y, theta=1.0,
-                           heard=(GBest(0, 1, 40.0, 150.0, 60.0, 0.0), GBest(0, 2, 30.0, 120.0, 100.0, 0.0))))
-    assert d is not None and (d.left, d.right) == (0.0, 0.0)
-    assert d.target == 0
+    def step(self, obs: Observation) -> Decision:
+        return Decision(self.cfg.v_max * 2, -self.cfg.v_max, None, None, None)  # over the motor limit
+"""
 
 
-def test_the_first_sample_is_claimed_and_a_worse_one_is_not(name):
-    c = make_controller(ControllerConfig(name=name), seed=1, robot=0)
-    d = c.step(observe())
-    assert d.claim is not None and d.claim.robot == 0 and d.claim.target == 0
-    better = {0: GBest(0, 5, 1.0, 149.0, 100.0, 0.0)}
-    assert c.step(observe(t=0.04, gbest=better)).claim is None
+def test_a_user_controller_from_a_temporary_path_runs_through_the_contract(tmp_path, monkeypatch):
+    (tmp_path / "my_spin.py").write_text(USER_CONTROLLER)
+    monkeypatch.chdir(tmp_path)  # found from the current directory, as `swarm` does for a user's checkout
+    outcomes = {o.check: o.failure for o in contract.run_all("my_spin:Spin")}
+    assert set(outcomes) == {c.__name__ for c in contract.CHECKS}
+    assert "over v_max" in (outcomes["commands_are_bounded_and_finite"] or "")
+    assert "did not reach" in (outcomes["reaches_a_lone_target"] or "")
+    assert outcomes["same_seed_same_decisions"] is None  # it is deterministic, so that one passes
 
 
-def test_each_robot_takes_the_nearest_target(name):
-    far, near = Target(0, 190.0, 140.0, 20.0), Target(1, 60.0, 30.0, 20.0)
-    c = make_controller(ControllerConfig(name=name), seed=1, robot=0)
-    assert c.step(observe(targets=(far, near))).target == 1
+def test_a_user_controller_by_file_path_in_a_scenario(tmp_path):
+    (tmp_path / "ctl.py").write_text(USER_CONTROLLER)
+    cfg = ControllerConfig.from_table(Table({"name": f"{tmp_path / 'ctl.py'}:Spin"}, "s.toml", "controller."))
+    c = make_controller(cfg, seed=1, robot=0)
+    assert c.step(observe()).left == 2 * cfg.v_max
+
+
+@pytest.mark.parametrize(("name", "reason"), [
+    ("magic", "unknown controller 'magic'"),
+    ("no_such_module_here:X", "no module named 'no_such_module_here'"),
+    ("agents.laws:Nothing", "agents.laws has no Nothing"),
+    ("agents.laws:wrap", "is not a controller"),
+])
+def test_controller_names_that_load_nothing_say_why(name, reason):
+    with pytest.raises(ConfigError, match=rf"s.toml: controller.name: .*{re.escape(reason)}"):
+        ControllerConfig.from_table(Table({"name": name}, "s.toml", "controller."))
 
 
 def _drive(name, withhold, steps=250):
@@ -132,10 +140,3 @@ def test_improved_tracks_a_moving_target_velocity():
         est = fit.solve(t)
     assert est is not None
     assert est[2:] == pytest.approx((3.0, -1.0), abs=0.2)
-
-
-def test_controller_config_rejects_unknown_controllers():
-    from agents.config import ConfigError, Table
-
-    with pytest.raises(ConfigError, match=r"controller.name: must be one of"):
-        ControllerConfig.from_table(Table({"name": "magic"}, "s.toml", "controller."))
