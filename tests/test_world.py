@@ -438,7 +438,7 @@ def test_the_good_base_scenario_loads(tmp_path):
      "x0 < x1"),
     ("rect = [110.0, 85.0, 125.0, 125.0]", "rect = [110.0, 85.0, 125.0, 160.0]", "obstacles[1].rect",
      "inside the 200.0 x 150.0 cm arena"),
-    ('name = "paper"', 'name = "genetic"', "controller.name", "must be one of paper, improved"),
+    ('name = "paper"', 'name = "genetic"', "controller.name", "unknown controller 'genetic' (known: paper, improved"),
     ('name = "paper"', 'name = "paper"\nc1 = -1.0', "controller.c1", "must be >= 0.0"),
     ('name = "t"', 'name = "t"\nrobot_count = 6', "robot_count", "unknown key"),
     ("radius = 20.0", "radius = 20.0\ncolour = 1", "targets[0].colour", "unknown key"),

@@ -18,6 +18,7 @@ from agents import const, laws
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
 from agents.grid import near_pairs
 from agents.messages import Pose, Target
+from world import bound
 from world.scenario import Rect, Scenario, TargetSpec
 
 RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
@@ -301,12 +302,18 @@ class Arena:
         return any(math.hypot(x - m.x, y - m.y) <= m.spec.radius for m in self.targets)
 
     def lower_bound(self) -> float:
-        """s: the straight-line bound, max over robots of distance from the start to the
-        nearest target's edge at full speed."""
-        start = self.trail[0]
-        gaps = [min(max(0.0, math.hypot(x - m.spec.x, y - m.spec.y) - m.spec.radius) for m in self.targets)
-                for x, y in start]
-        return max(gaps) / V_MAX
+        """s: the obstacle-aware bound (world/bound.py), inf if a robot cannot get there."""
+        return bound.bound_s(self.sc.limits.width, self.sc.limits.height, self.sc.obstacles,
+                             [(float(x), float(y)) for x, y in self.trail[0]], self._target_discs())
+
+    def straight_bound(self) -> float:
+        """s: the straight-line bound, obstacles ignored: max over robots of the distance
+        from the start to the nearest target's edge at full speed."""
+        discs = self._target_discs()
+        return max(bound.straight((float(x), float(y)), discs) for x, y in self.trail[0]) / V_MAX
+
+    def _target_discs(self) -> list[tuple[tuple[float, float], float]]:
+        return [((m.spec.x, m.spec.y), m.spec.radius) for m in self.targets]
 
     def record(self, wall: float, dropped: dict[str, dict[str, int]]) -> dict[str, Any]:
         """The run's summary: what summary.json holds, whoever ran the arena."""
@@ -323,7 +330,8 @@ class Arena:
             "all_reached": all_reached,
             "time_to_all_reached_s": max(t for t in reach if t is not None) if all_reached else None,
             "reach_time_s": reach,
-            "lower_bound_s": round(self.lower_bound(), 3),
+            "lower_bound_s": None if math.isinf(lb := self.lower_bound()) else round(lb, 3),
+            "straight_bound_s": round(self.straight_bound(), 3),
             "collisions": self.collisions.as_dict(),
             "path_length_cm": [round(float(x), 2) for x in self.path_length],
             "straight_line_cm": [round(min(max(0.0, math.hypot(x - m.spec.x, y - m.spec.y) - m.spec.radius)
