@@ -9,6 +9,7 @@ controller and on a user controller loaded from a temporary path;
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -160,3 +161,20 @@ def run_all(name: str) -> list[Outcome]:
         except Exception as exc:
             out.append(Outcome(check.__name__, f"{type(exc).__name__}: {exc}"))
     return out
+
+
+def main(name: str) -> int:
+    """`swarm check-controller`: one line per check; exit 1 if any fails."""
+    from agents import registry
+
+    try:
+        registry.resolve(name)
+    except registry.ControllerNotFound as exc:
+        print(f"swarm check-controller: {exc}", file=sys.stderr)
+        return 2
+    outcomes = run_all(name)
+    for o in outcomes:
+        print(f"{'ok  ' if o.failure is None else 'FAIL'} {o.check}" + ("" if o.failure is None else f": {o.failure}"))
+    failed = sum(o.failure is not None for o in outcomes)
+    print(f"{name}: {len(outcomes) - failed}/{len(outcomes)} contract checks passed")
+    return 1 if failed else 0
