@@ -137,7 +137,8 @@ class AgentCore:
         ranges = tuple(Range(t.target, laws.distance((me.x, me.y), (t.x, t.y)), t.radius) for t in frame.targets)
         obs = Observation(self.robot, frame.stamp, me, others, frame.targets,
                           self.sensors.bits if self.sensors else 0, self.gbest, ranges, tuple(self.heard),
-                          bool(self.sensors and self.sensors.reflex))
+                          bool(self.sensors and self.sensors.reflex),
+                          (self.cfg.limits.width, self.cfg.limits.height))
         self.heard = []
         d = self.controller.step(obs)
         claim = d.claim

@@ -41,7 +41,7 @@ def observe(robot: int = 0, t: float = 0.0, x: float = 20.0, y: float = 20.0, th
     """An observation as the agent builds it (agents/agent.py)."""
     ranges = tuple(Range(g.target, math.hypot(x - g.x, y - g.y), g.radius) for g in targets)
     return Observation(robot, t, Pose(robot, x, y, theta, t), others, targets, sensors, gbest or {}, ranges,
-                       heard, reflex)
+                       heard, reflex, (const.ARENA_WIDTH, const.ARENA_HEIGHT))
 
 
 def _valid(d: Decision, robot: int, targets: tuple[Target, ...]) -> None:

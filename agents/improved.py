@@ -17,7 +17,6 @@ It never reads the target positions in the frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -26,72 +25,27 @@ from agents import laws
 from agents.config import ControllerConfig
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
 from agents.laws import Vec
+from agents.mapping import Planner
 from agents.messages import GBest, Pose
 from agents.protocol import STOP, Decision, Observation
-from agents.steering import Drift, ObstacleMemory, free_heading, settle
+from agents.rangefit import TargetFit
+from agents.safety import filter_command
+from agents.steering import Drift, ObstacleMemory, free_heading, sensed_points, settle
 
-WINDOW = 8.0  # s of ranges kept per target
-DECAY = 3.0  # s, older ranges weigh exp(-age/DECAY): a moving target's past is less sure
-MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted
-MAX_RESIDUAL = 1.5  # cm RMS of a trusted fit
-STILL_RESIDUAL = 0.3  # cm RMS: ranges that fit a still target this well are one
 MAX_LEAD = 6.0  # s, furthest ahead a moving target is led
 SAFE_GAP = ROBOT_DIAMETER + SENSOR_RANGE + 0.5  # cm between centres: the other robot stays out of our sensors
 HORIZON = 1.5  # s ahead that robot courses are checked
 SLOT_NEAR = 40.0  # cm from the area's edge where a robot starts picking its own spot in it
 SEARCH_RUN = 3.0  # cm of straight run whose range change gives the target's angle
-
-
-@dataclass
-class TargetFit:
-    """Ranges to one target and the latest estimate of where it is and goes."""
-
-    samples: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, x, y, distance
-    state: np.ndarray | None = None  # cx, cy, vx, vy at `at`
-    at: float = 0.0
-
-    def add(self, t: float, x: float, y: float, d: float) -> None:
-        self.samples.append((t, x, y, d))
-
-    def prune(self, now: float) -> None:
-        self.samples = [s for s in self.samples if now - s[0] <= WINDOW]
-
-    def solve(self, now: float) -> np.ndarray | None:
-        """(cx, cy, vx, vy) at `now`, or None while the ranges cannot place the target."""
-        s = np.array(self.samples)
-        if len(s) < 3:
-            return None
-        tau, pts, d = s[:, 0] - now, s[:, 1:3], s[:, 3]
-        w = np.exp(np.minimum(tau, 0.0) / DECAY)
-        centred = (pts - np.average(pts, axis=0, weights=w)) * np.sqrt(w)[:, None]
-        if self.state is None and np.linalg.svd(centred, compute_uv=False)[-1] / math.sqrt(w.sum()) < MIN_SPREAD:
-            # All ranges along one line: the target could be on either side. Once it has
-            # been placed, ranges along a line only refine the fit from the side it is on.
-            return None
-        start = self._start(now, pts, d, w)
-        # A target that stands still is fitted as such: a free velocity would soak up
-        # noise and, led by seconds, swing the aim about. Only when the ranges do not
-        # fit a still target is its velocity estimated.
-        x, rms = _gauss_newton(np.array([start[0], start[1], 0.0, 0.0]), tau, pts, d, w, moving=False)
-        if rms > STILL_RESIDUAL:
-            x, rms = _gauss_newton(start, tau, pts, d, w, moving=True)
-        if rms > MAX_RESIDUAL:
-            return None
-        self.state, self.at = x, now
-        return x
-
-    def _start(self, now: float, pts: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """The previous fit moved on to now, or a static linear fit of the ranges."""
-        if self.state is not None:
-            x = self.state.copy()
-            x[:2] += (now - self.at) * x[2:]
-            return x
-        # |p - c|^2 = d^2, differenced against the weighted mean, is linear in c.
-        q = (pts**2).sum(axis=1) - d**2
-        mean_p, mean_q = np.average(pts, axis=0, weights=w), np.average(q, weights=w)
-        a = 2 * (pts - mean_p)
-        c = np.linalg.lstsq(a * np.sqrt(w)[:, None], (q - mean_q) * np.sqrt(w), rcond=None)[0]
-        return np.array([c[0], c[1], 0.0, 0.0])
+SETTLE_GAP = ROBOT_DIAMETER + 2.0  # cm between centres kept near and inside a target area, where robots crowd
+MEMORY_KEEP = 20.0  # s a sensed point stays in the short look ahead
+MEMORY_POINTS = 300  # points at most in it, so a robot stuck by a wall costs no more per step
+PLAN_CLEARANCE = ROBOT_RADIUS + 2.0  # cm kept from a sensed point by the planned way
+WALL_CLEARANCE = ROBOT_RADIUS + 2.5  # cm kept from the arena's edge by the planned way
+UNKNOWN_ARENA = 500.0  # cm, the map's size when the robot is not told the arena's
+REFLEX_PATIENCE = 1.0  # s of the reflex overriding us before we ask for something else
+DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
+DETOUR = 2.0  # s of stepping aside to the right
 
 
 def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple[Vec, Vec]]) -> bool:
@@ -129,28 +83,6 @@ def free_spot(centre: Vec, radius: float, p: Vec, others: tuple[Pose, ...]) -> V
     return centre if best is None else best[1]
 
 
-def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray, w: np.ndarray,
-                  moving: bool) -> tuple[np.ndarray, float]:
-    """Weighted least squares of |p_i - (c + v tau_i)| - d_i over (c, v), or over c
-    alone with v held at zero; returns the fit and its weighted RMS residual (cm)."""
-    x = x.copy()
-    if not moving:
-        x[2:] = 0.0
-    n = 4 if moving else 2
-    for _ in range(8):
-        diff = pts - (x[:2] + tau[:, None] * x[2:])
-        rng = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-6)
-        u = diff / rng[:, None]
-        jac = np.hstack([-u, -u * tau[:, None]])[:, :n]
-        a = jac.T @ (jac * w[:, None]) + np.eye(n) * 1e-6 * w.sum()
-        step = np.linalg.solve(a, -(jac.T @ (w * (rng - d))))
-        x[:n] += step
-        if float(np.abs(step).max()) < 1e-4:
-            break
-    resid = np.hypot(*(pts - (x[:2] + tau[:, None] * x[2:])).T) - d
-    return x, math.sqrt(float(np.average(resid**2, weights=w)))
-
-
 class ImprovedController:
     HEARS_ALL_CLAIMS: ClassVar[bool] = True  # every checked claim is a range sample for the target fit
     SIGHT: ClassVar[float] = math.inf  # free_spot reads every robot in the target area, however far
@@ -159,11 +91,15 @@ class ImprovedController:
         del rng  # nothing here is random; the protocol gives every controller one
         self.cfg = cfg
         self.fits: dict[int, TargetFit] = {}
-        # Obstacles do not move (robots are told apart), so points are kept for good and
-        # the strip is narrower than the paper's, or a robot would wall itself in.
-        self.memory = ObstacleMemory(math.inf, ROBOT_RADIUS + SENSOR_RANGE - 1.5)
+        # Recent hits for the short look ahead, bounded; the map keeps the rest. The strip
+        # is narrower than the paper's, or a robot would wall itself in.
+        self.memory = ObstacleMemory(MEMORY_KEEP, ROBOT_RADIUS + SENSOR_RANGE - 1.5, limit=MEMORY_POINTS)
+        self.planner: Planner | None = None
         self.drift = Drift()
         self.seen: dict[int, tuple[float, Vec]] = {}  # robot -> (stamp, position) last sampling
+        self.reflexed = 0  # samplings in a row the reflex drove instead of us
+        self.held = 0.0  # s the safety filter has held us back
+        self.detour_until = -1.0  # s: stepping aside to the right until then
 
     def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
         """Where to go while the ranges cannot place the target yet. Along a straight
@@ -199,11 +135,21 @@ class ImprovedController:
             out.append((q, v))
         return out
 
+    def _map(self, obs: Observation) -> Planner:
+        if self.planner is None:
+            w, h = obs.arena or (UNKNOWN_ARENA, UNKNOWN_ARENA)
+            self.planner = Planner(w, h, PLAN_CLEARANCE, WALL_CLEARANCE)
+        self.planner.grid.hit(sensed_points(obs.pose, obs.sensors, obs.others))
+        self.planner.grid.passed((obs.pose.x, obs.pose.y))
+        return self.planner
+
     def step(self, obs: Observation) -> Decision:
         cfg, pose = self.cfg, obs.pose
         p: Vec = (pose.x, pose.y)
         now = obs.stamp
+        planner = self._map(obs)
         self.memory.sense(pose, obs.sensors, now, obs.others)
+        self.reflexed = self.reflexed + 1 if obs.reflex else 0
         if not obs.ranges:
             return STOP
         for r in obs.ranges:
@@ -219,31 +165,68 @@ class ImprovedController:
         if known is None or mine.distance < known.fitness:
             # Our range here is news to the swarm: it helps everyone place the target.
             claim = GBest(mine.target, obs.robot, mine.distance, p[0], p[1], now)
+        movers = self._movers(obs)
         est = fit.solve(now)
+        aim: Vec | None = None
         if est is None:
             heading = self._search(fit, p, pose.theta)
-            left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-            return Decision(left, right, mine.target, claim, None)
-        centre: Vec = (float(est[0]), float(est[1]))
-        if mine.distance <= mine.radius - ROBOT_RADIUS - cfg.park_margin:
-            left, right = settle(obs, centre, cfg)
-            return Decision(left, right, mine.target, claim, centre)
-        lead = min(MAX_LEAD, max(0.0, mine.distance - mine.radius) / cfg.v_max)
-        aim: Vec = (centre[0] + lead * float(est[2]), centre[1] + lead * float(est[3]))
-        if mine.distance < mine.radius + SLOT_NEAR:
-            aim = free_spot(aim, mine.radius - ROBOT_RADIUS - cfg.park_margin, p, obs.others)
-        heading = laws.bearing(p, aim)
-        movers = self._movers(obs)
+            wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
+        else:
+            centre: Vec = (float(est[0]), float(est[1]))
+            inner = mine.radius - ROBOT_RADIUS - cfg.park_margin
+            if mine.distance <= inner:
+                aim = centre
+                heading = laws.bearing(p, centre)
+                wanted = settle(obs, centre, cfg)
+            else:
+                lead = min(MAX_LEAD, max(0.0, mine.distance - mine.radius) / cfg.v_max)
+                aim = (centre[0] + lead * float(est[2]), centre[1] + lead * float(est[3]))
+                if mine.distance < mine.radius + SLOT_NEAR:
+                    aim = free_spot(aim, inner, p, obs.others)
+                heading = self._route(p, aim, planner, movers, now)
+                wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
+        if self.reflexed * cfg.sample_time > REFLEX_PATIENCE:
+            # The reflex keeps overriding what we ask: ask for something else, a turn
+            # away from the side that fires, so the two stop undoing each other.
+            away = -1.0 if obs.sensors & 0b100 else 1.0
+            heading = laws.wrap(pose.theta + away * math.pi / 2)
+            wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
+        gaps = [SAFE_GAP if mine.distance > mine.radius + SAFE_GAP else SETTLE_GAP for _ in movers]
+        wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
+                                [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
+                                cfg.steer_gain)
+        self._watch_deadlock(wanted, wheels, movers, obs, now)
+        return Decision(wheels[0], wheels[1], mine.target, claim, aim)
+
+    def _route(self, p: Vec, aim: Vec, planner: Planner, movers: list[tuple[Vec, Vec]], now: float) -> float:
+        """Heading towards the aim: the planned way over the map; on it, round what the
+        sensors have just found (the paper's drift) and aside for robots coming."""
+        cfg = self.cfg
+        planned = planner.heading(p, aim)
+        heading = laws.bearing(p, aim) if planned is None else planned
+        if now < self.detour_until:
+            heading = laws.wrap(heading - math.pi / 2)  # right-hand rule out of a deadlock
 
         def blocked(direction: float) -> bool:
             return self.memory.blocked(p, direction, cfg.lookahead) or on_collision_course(
                 p, direction, cfg.v_max, movers)
 
-        if self.drift.active or self.memory.blocked(p, heading, cfg.lookahead):
-            heading = self.drift.heading(heading, laws.distance(p, aim), blocked, now)
-        elif blocked(heading):
+        if planned is None and (self.drift.active or self.memory.blocked(p, heading, cfg.lookahead)):
+            return self.drift.heading(heading, laws.distance(p, aim), blocked, now)
+        self.drift.active = False
+        if blocked(heading):
             # Give way on the right first, as every robot does, so two that meet part alike.
-            heading = free_heading(heading, blocked, -1, math.pi / 2) or free_heading(heading, blocked) \
+            return free_heading(heading, blocked, -1, math.pi / 2) or free_heading(heading, blocked) \
                 or laws.wrap(heading + math.pi)
-        left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-        return Decision(left, right, mine.target, claim, aim)
+        return heading
+
+    def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float],
+                        movers: list[tuple[Vec, Vec]], obs: Observation, now: float) -> None:
+        """Held back by the filter for long, with a robot of lower id in the way (it has
+        the right of way): step aside to the right for a while."""
+        asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
+        self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
+        if self.held > DEADLOCK_AFTER and any(
+                r.robot < obs.robot and math.dist((r.x, r.y), (obs.pose.x, obs.pose.y)) < SAFE_GAP + 6.0
+                for r in obs.others):
+            self.detour_until, self.held = now + DETOUR, 0.0

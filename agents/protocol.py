@@ -50,6 +50,7 @@ class Observation:
     # Whether the robot's reflex (Table 1) drove the wheels instead of our last command:
     # a controller that sees it can choose differently instead of asking again.
     reflex: bool = False
+    arena: tuple[float, float] | None = None  # width, height (cm) of the arena, when the robot is told
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ class ObstacleMemory:
     # that follows a wall out of its sensors' range; less lets a robot that has sensed
     # walls all round (a corner) still find a way out.
     width: float = ROBOT_RADIUS + SENSOR_RANGE  # cm
+    limit: int | None = None  # points kept at most (the newest), so memory and CPU per step are bounded
     points: list[tuple[float, float, float]] = field(default_factory=list)  # x, y, time
 
     def sense(self, pose: Pose, bits: int, now: float, robots: tuple[Pose, ...]) -> None:
@@ -53,6 +54,8 @@ class ObstacleMemory:
         robots move on, walls and obstacles stay."""
         self.points = [p for p in self.points if now - p[2] <= self.keep]
         self.points.extend((x, y, now) for x, y in sensed_points(pose, bits, robots))
+        if self.limit is not None and len(self.points) > self.limit:
+            del self.points[:len(self.points) - self.limit]
 
     def blocked(self, p: Vec, direction: float, lookahead: float) -> bool:
         """Sect. 3.4's "near an obstacle area": a remembered point lies in the corridor

@@ -104,7 +104,7 @@ def test_the_paper_controller_needs_the_target_position():
 
 
 def test_improved_places_a_target_from_ranges():
-    from agents.improved import TargetFit
+    from agents.rangefit import TargetFit
 
     fit = TargetFit()
     rng = np.random.default_rng(3)
@@ -118,7 +118,7 @@ def test_improved_places_a_target_from_ranges():
 
 
 def test_improved_will_not_guess_from_collinear_ranges():
-    from agents.improved import TargetFit
+    from agents.rangefit import TargetFit
 
     fit = TargetFit()
     for k in range(30):  # a straight line: the target could be on either side of it
@@ -127,7 +127,7 @@ def test_improved_will_not_guess_from_collinear_ranges():
 
 
 def test_improved_tracks_a_moving_target_velocity():
-    from agents.improved import TargetFit
+    from agents.rangefit import TargetFit
 
     fit = TargetFit()
     rng = np.random.default_rng(5)

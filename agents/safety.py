@@ -1,0 +1,83 @@
+"""A per-agent safe-set filter on wheel commands, from observed poses and velocities.
+
+Each robot keeps, by itself, the set of commands that do not bring it nearer
+than `gap` to any robot it sees within a short horizon (the discrete-time
+barrier condition h(k+1) >= (1 - gamma) h(k) on h = distance - gap, checked
+by driving Eq. (1) exactly), and never one that closes on a robot already
+inside `gap`. From the wanted command it tries the nearest alternatives (turns,
+slower, a pivot, stop) and returns the first that is safe; stopping or
+pivoting on the spot never closes on anyone, so there always is one. Others
+are assumed to keep their velocity; each robot doing the same is the
+reciprocal share of barrier certificates (Robotarium) without a central solver.
+
+Deadlock in crowds is broken deliberately: a robot held still gets the right
+of way by id (the lower id goes on), the other steps aside to its right.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from agents import laws
+from agents.const import SAMPLE_TIME
+from agents.laws import Vec
+
+GAMMA = 0.3  # barrier decay per horizon: how fast h may shrink towards zero
+HORIZON_STEPS = (1, 5, 12)  # samplings ahead at which the barrier is checked
+TURNS = (0.0, -0.4, 0.4, -0.8, 0.8, -1.3, 1.3, -2.0, 2.0)  # rad off the wanted heading, right first
+SPEEDS = (1.0, 0.6, 0.3)
+
+
+def _moved(q: Vec, v: Vec, t: float) -> Vec:
+    return (q[0] + v[0] * t, q[1] + v[1] * t)
+
+
+Mover = tuple[Vec, Vec, float]  # position (cm), velocity (cm/s), gap to keep to it (cm between centres)
+
+
+def safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
+         dt: float = SAMPLE_TIME) -> bool:
+    """Whether holding `wheels` keeps the barrier with every mover."""
+    x, y, th = pose
+    for q, v, gap in movers:
+        d0 = math.dist((x, y), q)
+        x1, y1, _ = laws.drive(x, y, th, wheels[0], wheels[1], dt)
+        # Inside the gap: never closer (with the other's own motion taken out, so a robot
+        # that drives into us does not forbid our every move).
+        if d0 < gap and math.dist((x1, y1), q) < d0 - 1e-9:
+            return False
+        h0 = d0 - gap
+        if h0 < 0:
+            continue
+        for n in HORIZON_STEPS:
+            xn, yn, _ = laws.drive(x, y, th, wheels[0], wheels[1], n * dt)
+            if math.dist((xn, yn), _moved(q, v, n * dt)) - gap < (1 - GAMMA) ** n * h0 - 1e-9:
+                return False
+    return True
+
+
+def candidates(theta: float, heading: float, v_max: float, gain: float) -> list[tuple[float, float]]:
+    """Commands nearest the wanted heading first: turns (right before left), then slower."""
+    out = []
+    for s in SPEEDS:
+        for off in TURNS:
+            out.append(laws.steer(theta, heading + off, v_max * s, gain))
+    # On the spot: a pivot towards the wanted heading, then straight back.
+    err = laws.wrap(heading - theta)
+    out.append(laws.clamp_wheels(*laws.wheel_speeds(0.0, gain * err), v_max * 0.5))
+    out.append((-0.3 * v_max, -0.3 * v_max))
+    return out
+
+
+def filter_command(pose: tuple[float, float, float], wanted: tuple[float, float], heading: float,
+                   movers: Sequence[Mover], v_max: float, gain: float) -> tuple[float, float]:
+    """The wanted wheels if safe, else the nearest safe alternative, else stop."""
+    reach = HORIZON_STEPS[-1] * SAMPLE_TIME
+    near = [m for m in movers if math.dist(pose[:2], m[0]) < m[2] + (v_max + laws.norm(m[1])) * reach + 1.0]
+    if not near or safe(pose, wanted, near):
+        return wanted
+    for c in candidates(pose[2], heading, v_max, gain):
+        if safe(pose, c, near):
+            return c
+    return 0.0, 0.0

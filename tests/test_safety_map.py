@@ -1,0 +1,108 @@
+"""The improved controller's pure pieces: the safe-set filter, the occupancy map, the planner."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents import laws
+from agents.const import SAMPLE_TIME, V_MAX
+from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free
+from agents.safety import filter_command, safe
+
+GAP = 12.5
+
+
+def test_the_filter_never_closes_on_a_robot_inside_the_safety_distance():
+    """Property over random configurations: whatever is wanted, the command returned does
+    not bring us nearer any robot already inside the gap, and stays within the motors."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(3000):
+        pose = (float(rng.uniform(50, 150)), float(rng.uniform(50, 150)), float(rng.uniform(-math.pi, math.pi)))
+        wanted = (float(rng.uniform(-V_MAX, V_MAX)), float(rng.uniform(-V_MAX, V_MAX)))
+        movers = []
+        for _ in range(int(rng.integers(1, 6))):
+            a, r = rng.uniform(-math.pi, math.pi), rng.uniform(7.0, 30.0)
+            q = (pose[0] + r * math.cos(a), pose[1] + r * math.sin(a))
+            v = tuple(rng.uniform(-V_MAX, V_MAX, size=2).tolist())
+            movers.append((q, v, GAP))
+        out = filter_command(pose, wanted, float(rng.uniform(-math.pi, math.pi)), movers, V_MAX, 4.0)
+        assert max(abs(out[0]), abs(out[1])) <= V_MAX + 1e-9
+        x1, y1, _ = laws.drive(*pose, out[0], out[1], SAMPLE_TIME)
+        for q, _, gap in movers:
+            d0 = math.dist(pose[:2], q)
+            if d0 < gap:
+                checked += 1
+                assert math.dist((x1, y1), q) >= d0 - 1e-9, (pose, wanted, movers, out)
+    assert checked > 1000  # the property was exercised, not vacuous
+
+
+def test_the_filter_passes_the_wanted_command_when_nobody_is_near():
+    wanted = (V_MAX, V_MAX * 0.8)
+    assert filter_command((50.0, 50.0, 0.0), wanted, 0.0, [((150.0, 50.0), (0.0, 0.0), GAP)], V_MAX, 4.0) == wanted
+
+
+def test_the_filter_turns_aside_rather_than_stopping_for_a_robot_ahead():
+    pose, ahead = (50.0, 50.0, 0.0), ((66.0, 50.0), (0.0, 0.0), GAP)
+    assert not safe(pose, (V_MAX, V_MAX), [ahead])
+    out = filter_command(pose, (V_MAX, V_MAX), 0.0, [ahead], V_MAX, 4.0)
+    assert out != (V_MAX, V_MAX) and (out[0] + out[1]) / 2 > 0  # still going, round it
+
+
+def test_a_hit_marks_the_map_and_the_robots_own_track_clears_it():
+    g = OccupancyGrid(100, 100)
+    g.hit([(50.0, 50.0)])
+    assert g.occupied()[g.index((50.0, 50.0))]
+    v = g.version
+    g.passed((50.5, 50.5))  # we drove there: it was a robot, not a wall
+    assert not g.occupied()[g.index((50.0, 50.0))] and g.version == v + 1
+
+
+def test_map_memory_is_bounded_by_the_arena_not_the_run():
+    g = OccupancyGrid(200, 150)
+    size = g.evidence.nbytes
+    rng = np.random.default_rng(1)
+    for _ in range(5000):
+        g.hit([tuple(rng.uniform(0, 200, 2).tolist())])
+    assert g.evidence.nbytes == size == math.ceil(200 / CELL) * math.ceil(150 / CELL)
+
+
+def test_astar_goes_round_a_wall_and_finds_none_through_a_closed_one():
+    b = np.zeros((20, 20), dtype=bool)
+    b[10, 0:15] = True
+    path = astar(b, (2, 2), (18, 2))
+    assert path is not None and path[0] == (2, 2) and path[-1] == (18, 2)
+    assert all(not b[c] for c in path) and max(c[1] for c in path) >= 15
+    assert not line_free(b, (2, 2), (18, 2))
+    b[10, :] = True
+    assert astar(b, (2, 2), (18, 2)) is None
+
+
+def test_inflate_grows_by_a_disc():
+    b = np.zeros((9, 9), dtype=bool)
+    b[4, 4] = True
+    g = inflate(b, 2)
+    assert g[4, 6] and g[6, 4] and g[5, 5] and not g[6, 6]
+
+
+def test_the_planner_leaves_a_mapped_u_trap_the_way_it_came():
+    # A U opening to the left (-x) with the robot inside it and the goal beyond its back.
+    pl = Planner(200, 150, clearance=5.5, wall=6.0)
+    wall = [(100.0, y) for y in np.arange(50, 101, 1.0)] + [(x, 50.0) for x in np.arange(60, 101, 1.0)] \
+        + [(x, 100.0) for x in np.arange(60, 101, 1.0)]
+    pl.grid.hit(wall)
+    h = pl.heading((90.0, 75.0), (150.0, 75.0))
+    assert h is not None and abs(laws.wrap(h - math.pi)) < math.pi / 2  # out through the opening, backwards
+    assert pl.plans == 1
+    pl.heading((89.0, 75.0), (150.0, 75.0))
+    assert pl.plans == 1  # the path is kept while the map and the goal stay
+
+
+@pytest.mark.parametrize("goal", [(150.0, 75.0), (20.0, 20.0)])
+def test_the_planner_goes_straight_over_an_empty_map(goal):
+    pl = Planner(200, 150, clearance=5.5, wall=6.0)
+    h = pl.heading((50.0, 75.0), goal)
+    assert h == pytest.approx(math.atan2(goal[1] - 75.0, goal[0] - 50.0)) and pl.plans == 0
