@@ -1,0 +1,53 @@
+"""The benchmark suite (scenarios/bench) in the test suite: a handful of fast scenarios,
+several seeds each, in-process; and `swarm compare` writing where it is told."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from swarm import compare
+from swarm.cli import parser
+from world.local import run_local
+from world.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "scenarios" / "bench"
+FAST = ["lone-small", "tiny-arena"]  # small arenas: a few simulated seconds each
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("name", FAST)
+def test_improved_reaches_every_target_without_touching_anything(name, seed):
+    sc = load_scenario(BENCH / f"{name}.toml", seed=seed)
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, name="improved"))
+    summary, _ = run_local(sc)
+    assert summary["all_reached"], summary["reach_time_s"]
+    assert summary["collisions"] == {"robot_robot": 0, "robot_wall": 0, "robot_obstacle": 0}
+    assert summary["lower_bound_s"] <= summary["time_to_all_reached_s"]
+
+
+def test_the_suite_is_varied_enough():
+    found = compare.suite(BENCH)
+    assert len(found) >= 20
+    scenarios = [load_scenario(p) for p in found]
+    assert {s.robots for s in scenarios} >= {1, 20}
+    assert {len(s.targets) for s in scenarios} >= {1, 2, 3}
+    assert any(any(t.path for t in s.targets) for s in scenarios)
+    assert min(s.limits.width for s in scenarios) == 100.0 and max(s.limits.width for s in scenarios) == 500.0
+
+
+def test_compare_writes_to_an_output_folder_not_the_shipped_docs(tmp_path):
+    assert parser().parse_args(["compare"]).out == Path("out/compare/results.md")
+    shipped = (ROOT / "docs" / "results.md").read_text()
+    out = tmp_path / "cmp" / "results.md"
+    cfg = compare.CompareConfig(seeds=1, out=out, workers=1, scenarios=(BENCH / "lone-small.toml",),
+                                controllers=("improved", f"{ROOT / 'examples' / 'adaptive_pso.py'}:AdaptivePSO"))
+    body = compare.run(cfg)
+    assert out.read_text() == body and "| lone-small | improved | 1/1 |" in body
+    trials = [json.loads(line) for line in (tmp_path / "cmp" / "trials.jsonl").read_text().splitlines()]
+    assert [t["controller"] for t in trials] == list(cfg.controllers)
+    assert (ROOT / "docs" / "results.md").read_text() == shipped
