@@ -5,13 +5,15 @@ robots' poses, and its distance to each target (`Observation.ranges`), plus the
 gBest claims it hears (a claim is another robot's distance at a known spot).
 It never reads the target positions in the frame.
 
-- Where is the target? Ranges taken at known, spread-out spots pin it down:
-  a weighted least-squares fit of centre and velocity (Gauss-Newton) over the
-  robot's own recent ranges and the claims it heard.
+- Where is the target? Ranges taken at known, spread-out spots pin it down
+  (agents/rangefit.py); alone, the robot moves to make its own baseline.
 - Where will it be? A moving target is led by the time the robot needs to get there.
-- Getting there: straight at full speed, stepping aside for robots it sees
-  coming (before its sensors fire), round sensed obstacles on one side (the
-  paper's drift, as a bug algorithm), and on into the area to leave room.
+- Getting there: a map of what its own sensors found and an A* way over it
+  (agents/mapping.py), stepping aside for robots it sees coming, the paper's
+  drift when no way is known, a free spot in the area to leave room.
+- Last, a safe-set filter on the wheels (agents/safety.py) that never closes
+  on a robot inside the safety distance; deadlocks are broken to the right by
+  id, and a reflex that keeps overriding us makes us ask for something else.
 """
 
 from __future__ import annotations
