@@ -25,7 +25,7 @@ import numpy as np
 
 from agents import laws
 from agents.config import ControllerConfig
-from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_FRONT, SENSOR_LEFT, SENSOR_RANGE, SENSOR_RIGHT
 from agents.laws import Vec
 from agents.mapping import Planner
 from agents.messages import GBest, Pose
@@ -45,7 +45,8 @@ MEMORY_POINTS = 300  # points at most in it, so a robot stuck by a wall costs no
 PLAN_CLEARANCE = ROBOT_RADIUS + 2.0  # cm kept from a sensed point by the planned way
 WALL_CLEARANCE = ROBOT_RADIUS + 2.5  # cm kept from the arena's edge by the planned way
 UNKNOWN_ARENA = 500.0  # cm, the map's size when the robot is not told the arena's
-REFLEX_PATIENCE = 1.0  # s of the reflex overriding us before we ask for something else
+REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn back into what it avoided
+REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
 
@@ -85,6 +86,20 @@ def free_spot(centre: Vec, radius: float, p: Vec, others: tuple[Pose, ...]) -> V
     return centre if best is None else best[1]
 
 
+def reflex_aware(theta: float, heading: float, bits: int) -> float:
+    """The wanted heading, unless it turns towards the side whose sensor made the reflex
+    act: then a little away from that side. Front alone: a quarter turn to the right."""
+    err = laws.wrap(heading - theta)
+    left, front, right = bits & SENSOR_LEFT, bits & SENSOR_FRONT, bits & SENSOR_RIGHT
+    if right and not left and err < REFLEX_AWAY:
+        return laws.wrap(theta + REFLEX_AWAY)
+    if left and not right and err > -REFLEX_AWAY:
+        return laws.wrap(theta - REFLEX_AWAY)
+    if front and not (left or right) and abs(err) < math.pi / 4:
+        return laws.wrap(theta - math.pi / 2)
+    return heading
+
+
 class ImprovedController:
     HEARS_ALL_CLAIMS: ClassVar[bool] = True  # every checked claim is a range sample for the target fit
     SIGHT: ClassVar[float] = math.inf  # free_spot reads every robot in the target area, however far
@@ -99,7 +114,7 @@ class ImprovedController:
         self.planner: Planner | None = None
         self.drift = Drift()
         self.seen: dict[int, tuple[float, Vec]] = {}  # robot -> (stamp, position) last sampling
-        self.reflexed = 0  # samplings in a row the reflex drove instead of us
+        self.last_reflex = (-math.inf, 0)  # (s, sensor bits) when the reflex last drove instead of us
         self.held = 0.0  # s the safety filter has held us back
         self.detour_until = -1.0  # s: stepping aside to the right until then
 
@@ -151,7 +166,6 @@ class ImprovedController:
         now = obs.stamp
         planner = self._map(obs)
         self.memory.sense(pose, obs.sensors, now, obs.others)
-        self.reflexed = self.reflexed + 1 if obs.reflex else 0
         if not obs.ranges:
             return STOP
         for r in obs.ranges:
@@ -187,11 +201,12 @@ class ImprovedController:
                     aim = free_spot(aim, inner, p, obs.others)
                 heading = self._route(p, aim, planner, movers, now)
                 wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-        if self.reflexed * cfg.sample_time > REFLEX_PATIENCE:
-            # The reflex keeps overriding what we ask: ask for something else, a turn
-            # away from the side that fires, so the two stop undoing each other.
-            away = -1.0 if obs.sensors & 0b100 else 1.0
-            heading = laws.wrap(pose.theta + away * math.pi / 2)
+        if obs.reflex:
+            self.last_reflex = (now, obs.sensors)
+        if now - self.last_reflex[0] <= REFLEX_MEMORY:
+            # The reflex just drove us off something: do not ask to turn straight back
+            # into it (a robot by a wall would alternate with its reflex for ever).
+            heading = reflex_aware(pose.theta, heading, self.last_reflex[1])
             wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
         gaps = [SAFE_GAP if mine.distance > mine.radius + SAFE_GAP else SETTLE_GAP for _ in movers]
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
