@@ -92,6 +92,18 @@ def run(cfg: CompareConfig) -> str:
     return body
 
 
+def render_saved(trials: list[Path], out: Path) -> int:
+    """`swarm compare --from`: the table of earlier runs' trials, merged."""
+    results, names, controllers = load_trials(trials)
+    seeds = sorted({s["seed"] for runs in results.values() for s in runs})
+    command = "swarm compare " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["compare"] else "swarm compare --from"
+    body = render(results, names, controllers, ", ".join(map(str, seeds)), command)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(body)
+    print(body)
+    return 0
+
+
 def main(cfg: CompareConfig) -> int:
     print(run(cfg))
     return 0

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from agents import contract, registry
+from agents import const, contract, registry
 from agents.config import ConfigError, ControllerConfig, Table
 from agents.messages import GBest, Pose, Target
 from agents.protocol import Observation, Range
@@ -140,3 +140,14 @@ def test_improved_tracks_a_moving_target_velocity():
         est = fit.solve(t)
     assert est is not None
     assert est[2:] == pytest.approx((3.0, -1.0), abs=0.2)
+
+
+def test_after_the_reflex_the_improved_controller_does_not_turn_back_into_what_it_avoided():
+    from agents.improved import REFLEX_AWAY, reflex_aware
+
+    # By a wall on its right (the right sensor made it pivot left): the wanted heading
+    # 20 deg to the right would turn it straight back; it goes a little left instead.
+    assert reflex_aware(0.6, 0.25, const.SENSOR_RIGHT) == pytest.approx(0.6 + REFLEX_AWAY)
+    assert reflex_aware(0.6, 0.95, const.SENSOR_LEFT) == pytest.approx(0.6 - REFLEX_AWAY)
+    assert reflex_aware(0.6, 2.0, const.SENSOR_RIGHT) == 2.0  # turning away already: as wanted
+    assert reflex_aware(0.0, 0.1, const.SENSOR_FRONT) == pytest.approx(-math.pi / 2)

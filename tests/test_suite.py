@@ -51,3 +51,6 @@ def test_compare_writes_to_an_output_folder_not_the_shipped_docs(tmp_path):
     trials = [json.loads(line) for line in (tmp_path / "cmp" / "trials.jsonl").read_text().splitlines()]
     assert [t["controller"] for t in trials] == list(cfg.controllers)
     assert (ROOT / "docs" / "results.md").read_text() == shipped
+    again = tmp_path / "again.md"
+    assert compare.render_saved([tmp_path / "cmp" / "trials.jsonl"], again) == 0
+    assert "| lone-small | improved | 1/1 |" in again.read_text()
