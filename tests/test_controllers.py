@@ -151,3 +151,17 @@ def test_after_the_reflex_the_improved_controller_does_not_turn_back_into_what_i
     assert reflex_aware(0.6, 0.95, const.SENSOR_LEFT) == pytest.approx(0.6 - REFLEX_AWAY)
     assert reflex_aware(0.6, 2.0, const.SENSOR_RIGHT) == 2.0  # turning away already: as wanted
     assert reflex_aware(0.0, 0.1, const.SENSOR_FRONT) == pytest.approx(-math.pi / 2)
+
+
+def test_an_installed_package_names_its_controller_by_entry_point(monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    ep = EntryPoint("adaptive", "examples.adaptive_pso:AdaptivePSO", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(registry, "entry_points", lambda group: [ep] if group == registry.ENTRY_POINT_GROUP else [])
+    registry.resolve.cache_clear()
+    try:
+        assert "adaptive" in registry.names()
+        assert registry.resolve("adaptive").__name__ == "AdaptivePSO"
+        assert ControllerConfig.from_table(Table({"name": "adaptive"}, "s.toml", "controller.")).name == "adaptive"
+    finally:
+        registry.resolve.cache_clear()
