@@ -131,7 +131,7 @@ def load_trials(paths: list[Path]) -> tuple[Results, list[str], tuple[str, ...]]
         for line in p.read_text().splitlines():
             s = json.loads(line)
             seen[(s["scenario"], s["controller"], s["seed"])] = s
-    names = list(dict.fromkeys(k[0] for k in seen))
+    names = sorted(dict.fromkeys(k[0] for k in seen), key=lambda n: (not n.startswith("paper-"), n))
     controllers = tuple(dict.fromkeys(k[1] for k in seen))
     results: Results = {(n, c): [] for n in names for c in controllers}
     for (n, c, _), s in sorted(seen.items()):
