@@ -14,7 +14,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from agents import const, laws
+from agents import laws
 from agents.config import ControllerConfig
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_RANGE
 from agents.laws import Vec
@@ -25,8 +25,6 @@ from agents.steering import Drift, ObstacleMemory, free_heading, settle
 
 __all__ = ["STOP", "Controller", "Decision", "Observation", "PaperController", "Range", "make_controller"]
 
-SENSOR_BITS = const.SENSOR_BITS  # left, front, right, matching SENSOR_ANGLES
-SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
 ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
 
 

@@ -11,12 +11,11 @@ from dataclasses import dataclass, field
 
 from agents import laws
 from agents.config import ControllerConfig
-from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_RANGE
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_BITS, SENSOR_RANGE
 from agents.laws import Vec
 from agents.messages import Pose
 from agents.protocol import Observation
 
-SENSOR_BITS = (0b100, 0b010, 0b001)  # left, front, right, matching SENSOR_ANGLES
 SETTLE_RADIUS = 2.0  # cm from a target's centre where a robot that reached it stops
 HEADING_STEP = math.pi / 16  # rad between the headings tried when the way is blocked
 DRIFT_PROGRESS = 1.0  # cm nearer the target than at the obstacle ends a drift

@@ -115,11 +115,27 @@ def _run_parsers(sub: argparse._SubParsersAction) -> None:
     _sets(ex, "sweep")
     ex.set_defaults(func=c.experiment)
 
-    cm = sub.add_parser("compare", help="paper vs improved controller on the five paper scenarios -> docs/results.md")
+    cm = sub.add_parser("compare", help="controllers against each other on scenarios, many seeds each")
     cm.add_argument("--seeds", type=int, default=20, help="seeds per scenario and controller (default: 20)")
-    cm.add_argument("--out", type=Path, default=Path("docs/results.md"), help="the Markdown report to write")
+    cm.add_argument("--first-seed", type=int, default=1, help="the first seed (default: 1)")
+    cm.add_argument("--out", type=Path, default=Path("out/compare/results.md"),
+                    help="the Markdown table to write, trials.jsonl beside it (default: out/compare/results.md; "
+                         "--out docs/results.md replaces the shipped one)")
     cm.add_argument("--workers", type=int, default=2, help="trials at once (default: 2)")
+    cm.add_argument("--controllers", default="paper,improved",
+                    help="comma-separated registry names: paper, improved, pkg.module:Class, file.py:Class "
+                         "(default: paper,improved)")
+    cm.add_argument("--scenarios", type=Path, nargs="+", metavar="FILE",
+                    help="scenario files (default: the five paper ones)")
+    cm.add_argument("--suite", type=Path, metavar="DIR", help="every *.toml in DIR, after --scenarios if given")
+    cm.add_argument("--pictures", type=Path, metavar="DIR", help="draw seed 1 of each scenario and controller here")
+    cm.add_argument("--from", dest="from_trials", type=Path, nargs="+", metavar="TRIALS.jsonl",
+                    help="run nothing: render the table from trials.jsonl files of earlier runs")
     cm.set_defaults(func=c.compare)
+
+    cc = sub.add_parser("check-controller", help="run the controller contract suite against a controller")
+    cc.add_argument("controller", help="a registry name: paper, improved, pkg.module:Class or file.py:Class")
+    cc.set_defaults(func=c.check_controller)
 
     sc = sub.add_parser("scenario", help="check a scenario file without running it")
     sc.add_argument("action", choices=("check",), help="check: load and validate, print what it describes")

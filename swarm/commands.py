@@ -67,9 +67,31 @@ def experiment(a: argparse.Namespace) -> int:
 
 
 def compare(a: argparse.Namespace) -> int:
+    from agents import registry
     from swarm import compare as cm
 
-    return cm.main(cm.CompareConfig(a.seeds, a.out, a.out.parent / "img", a.workers))
+    if a.from_trials:
+        return cm.render_saved(a.from_trials, a.out)
+    scenarios = tuple(a.scenarios or ())
+    if a.suite is not None:
+        try:
+            scenarios += cm.suite(a.suite)
+        except ValueError as exc:
+            raise ConfigError(f"--suite: {exc}") from None
+    controllers = tuple(n.strip() for n in a.controllers.split(",") if n.strip())
+    for n in controllers:
+        try:
+            registry.resolve(n)
+        except registry.ControllerNotFound as exc:
+            raise ConfigError(f"--controllers: {exc}") from None
+    return cm.main(cm.CompareConfig(a.seeds, a.out, a.pictures, a.workers, scenarios or cm.PAPER, controllers,
+                                    a.first_seed))
+
+
+def check_controller(a: argparse.Namespace) -> int:
+    from agents import contract
+
+    return contract.main(a.controller)
 
 
 def scenario(a: argparse.Namespace) -> int:

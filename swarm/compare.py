@@ -12,12 +12,14 @@ the same trajectory as over Zenoh for a seed) in parallel across the cores.
 from __future__ import annotations
 
 import dataclasses
-import statistics
+import json
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from swarm.compare_report import Results, load_trials, render
 from swarm.progress import Progress
 from world.local import run_local
 from world.scenario import load_scenario
@@ -27,7 +29,6 @@ PAPER = tuple(ROOT / "scenarios" / f"{n}.toml" for n in (
     "paper-1-one-target", "paper-2-one-target-obstacles", "paper-3-two-targets",
     "paper-4-two-targets-obstacles", "paper-5-moving-target"))
 CONTROLLERS = ("paper", "improved")
-PROGRESS_EVERY = 20  # trials between progress lines
 
 
 @dataclass(frozen=True)
@@ -59,32 +60,21 @@ def trial(args: tuple[Path, str, int, Path | None]) -> dict[str, Any]:
 
 
 def run(cfg: CompareConfig) -> str:
-    jobs = []
-    for name, _ in SCENARIOS:
-        for ctrl in CONTROLLERS:
-            for seed in range(1, cfg.seeds + 1):
-                jobs.append((name, ctrl, seed, cfg.pictures if seed == 1 else None))
-    results: dict[tuple[str, str], list[dict[str, Any]]] = {(n, c): [] for n, _ in SCENARIOS for c in CONTROLLERS}
-    bar = Progress(len(jobs), "trials", "compare")
-    with ProcessPoolExecutor(cfg.workers) as pool:
-        for i, ((name, ctrl, _, _), summary) in enumerate(zip(jobs, pool.map(trial, jobs), strict=True)):
-            results[(name, ctrl)].append(summary)
-            bar.update(i + 1)
-    bar.close()
-    failed = {k: [s["seed"] for s in v if not s["all_reached"]] for k, v in results.items()}
-    body = RESULTS.format(
-        seeds=cfg.seeds, table=table(results, cfg.seeds), tracking=tracking(results),
-        failed="\n".join(f"- {n} / {c}: seeds {', '.join(map(str, f))}" for (n, c), f in failed.items() if f)
-        or "- none",
-    )
+    seeds = range(cfg.first_seed, cfg.first_seed + cfg.seeds)
+    jobs = [(p, c, s, cfg.pictures if s == cfg.first_seed else None)
+            for p in cfg.scenarios for c in cfg.controllers for s in seeds]
+    names = [load_scenario(p).name for p in cfg.scenarios]  # fails early on a bad file
+    results: Results = {(n, c): [] for n in names for c in cfg.controllers}
     cfg.out.parent.mkdir(parents=True, exist_ok=True)
     trials = cfg.out.with_name("trials.jsonl")
+    bar = Progress(len(jobs), "trials", "compare")
     with ProcessPoolExecutor(cfg.workers) as pool, trials.open("w") as log:
         for i, summary in enumerate(pool.map(trial, jobs)):
             results[(summary["scenario"], summary["controller"])].append(summary)
             log.write(json.dumps(summary) + "\n")
-            if (i + 1) % PROGRESS_EVERY == 0 or i + 1 == len(jobs):
-                print(f"{i + 1}/{len(jobs)} trials", file=sys.stderr, flush=True)
+            log.flush()  # a long run's finished trials survive an interrupt
+            bar.update(i + 1)
+    bar.close()
     command = " ".join(["swarm compare", *sys.argv[2:]]) if sys.argv[1:2] == ["compare"] else "swarm compare"
     body = render(results, names, cfg.controllers, f"{cfg.first_seed}..{cfg.first_seed + cfg.seeds - 1}", command)
     cfg.out.write_text(body)

@@ -18,8 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from agents import const
-from agents.config import CONTROLLERS, TOPOLOGIES, ControllerConfig, SharingConfig
+from agents import const, registry
+from agents.config import TOPOLOGIES, ControllerConfig, SharingConfig
 from world.scenario import CLOCKS, UNTILS, Scenario
 
 _C, _S = ControllerConfig(), SharingConfig()
@@ -67,7 +67,8 @@ KEYS: tuple[Key, ...] = (
     Key("targets[].trigger", "number", "cm", 15.0, 0.0, text="a robot this close (centre to centre) starts it moving",
         get=lambda sc: sc.targets[0].trigger),
     Key("obstacles[].rect", "[x0, y0, x1, y1]", "cm", None, text="one per [[obstacles]] table, inside the arena"),
-    Key("controller.name", "string", "", _C.name, choices=CONTROLLERS, text="docs/algorithm.md",
+    Key("controller.name", "string", "", _C.name, choices=tuple(registry.BUILTIN),
+        text="docs/algorithm.md; or your own: pkg.module:Class, file.py:Class (README)",
         get=lambda sc: sc.controller.name),
     _c("w", "number", "", 0.0, 1.5, "PSO inertia"),
     _c("c1", "number", "", 0.0, 10.0, "PSO cognitive (pBest) weight"),
