@@ -48,7 +48,8 @@ class AgentCore:
         self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
         self.sight = sight or shared_sight(cfg)
         self.history = self.sight.history
-        self.sees = self.controller.SIGHT  # cm: robots further away cannot change its decision
+        # cm: robots further away cannot change its decision; a controller that does not say sees all
+        self.sees = getattr(self.controller, "SIGHT", math.inf)
         self.newest = -math.inf  # stamp of the newest frame this agent handled
         self.pending: list[GBest] = []  # claims stamped after the newest frame we have
         self.claims_rejected = 0

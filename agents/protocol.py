@@ -66,6 +66,9 @@ class Controller(Protocol):
     # Whether `Observation.heard` should carry every checked claim; when False the agent
     # checks only claims that beat its gBest, which keeps a flood of claims cheap.
     HEARS_ALL_CLAIMS: ClassVar[bool]
+    # Optional, cm: other robots further away than this cannot change a decision, so the
+    # agent hands over only those (from a neighbour grid); without it, every robot.
+    SIGHT: ClassVar[float]
 
     def step(self, obs: Observation) -> Decision: ...
 

@@ -30,6 +30,7 @@ FAR = 100.0  # cm: beyond this the full inertia applies
 
 class AdaptivePSO:
     HEARS_ALL_CLAIMS: ClassVar[bool] = False  # only claims that beat our gBest matter here
+    SIGHT: ClassVar[float] = 30.0  # cm: robots further away do not change a decision (optional)
 
     def __init__(self, cfg: ControllerConfig, rng: np.random.Generator) -> None:
         self.cfg, self.rng = cfg, rng
