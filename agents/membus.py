@@ -73,6 +73,10 @@ class MemoryBus:
         """The node stops answering, its tokens stay (SIGSTOP)."""
         self.dead.add(id(node))
 
+    def thaw(self, node: Node) -> None:
+        """A frozen node runs again (SIGCONT), from where it stopped."""
+        self.dead.discard(id(node))
+
     def link(self, up: bool) -> None:
         """The router goes (every token looks deleted to everybody) or comes back."""
         for n in self._live():

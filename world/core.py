@@ -244,7 +244,7 @@ class WorldNode(NodeBase):
         self.missed_ticks += sum(not self._answered(i, k) for i in self.alive)
         since = now - self.sc.command_timeout
         self._step({i: (c.left, c.right) for i, (c, at) in self.latest.items() if at >= since})
-        return self._next(now, tick + self.sc.step)
+        return self._next(now, tick)  # the next tick is one step after this one
 
     def _step(self, cmds: dict[int, tuple[float, float]]) -> None:
         self.applied = set(cmds)
