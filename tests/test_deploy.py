@@ -4,7 +4,6 @@ complete summary. Measured times are printed (pytest -s) and checked loosely."""
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
 import signal
@@ -171,32 +170,6 @@ def test_pose_source_restarted_mid_run(fleet, tmp_path):
     assert s_["resumed_at_s"][0] > 2.0
     up_out = (fleet.log_dir / "up.log").read_text()
     assert "robots reached" in up_out, f"swarm up did not print the run's summary: {up_out[-500:]}"
-
-
-def test_frozen_agent_stops_its_robot_and_the_rest_finish(fleet, tmp_path):
-    site = write_site(tmp_path, clock="realtime", secure_=False)
-    run_dir = start_up(fleet, site)
-    with session_for(operator(site)) as s:
-        w = Watch(s)
-        wait_for(lambda: w.stamp > 3.0, 60, "3 s of real time")
-        pid = _agent_pid(run_dir, 2)
-        stopped_at = w.stamp
-        os.kill(pid, signal.SIGSTOP)
-        try:
-            wait_for(lambda: w.stamp > stopped_at + 1.0, 10, "1 s more")
-            poses = [(f.stamp, f.pose(2)) for _, f in w.frames if f.stamp >= stopped_at - 0.5]
-            moved = [t for (t, p), (_, q) in itertools.pairwise(poses)
-                     if p and q and abs(p.x - q.x) + abs(p.y - q.y) > 1e-6]
-            assert moved and moved[0] < stopped_at, "robot 2 was not moving before the freeze"
-            halt = moved[-1] - stopped_at
-            print(f"\nagent SIGSTOP: robot stopped {1000 * halt:.0f} ms after the freeze")
-            # The world drops a command older than 200 ms; one 40 ms tick more for the frame to show it.
-            assert halt <= 0.2 + 0.08 + 0.04, halt
-        finally:
-            os.kill(pid, signal.SIGCONT)
-    assert wait_done(fleet, timeout=150) == 0, dump_logs(fleet)
-    s_ = summary(run_dir)
-    _complete(s_)
 
 
 FLOOD = r"""

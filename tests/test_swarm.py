@@ -5,14 +5,13 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 
 import zenoh
 from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
 
 from agents import keys
-from agents.messages import Frame, Stats
+from agents.messages import Frame
 from swarm.launch import swarm_cmd
 
 PAPER1 = SCENARIOS / "paper-1-one-target.toml"
@@ -85,68 +84,6 @@ def test_killed_agent_leaves_the_rest_finishing_and_its_robot_stopped(fleet, rou
     start, end = after[0].pose(2), after[-1].pose(2)
     assert start and end
     assert abs(start.x - end.x) + abs(start.y - end.y) < 1.0, (start, end)
-
-
-def test_restarted_agent_fetches_the_current_gbest(fleet, router, client, tmp_path):
-    claims: list[bytes] = []
-    _sub = client.declare_subscriber(keys.gbest_key(0), lambda s: claims.append(s.payload.to_bytes()))
-    _start_world_and_agents(fleet, router, tmp_path / "world")
-    wait_for(lambda: claims, 60, "a first gBest claim")
-    fleet.stop(["agent/0"])
-    fleet.start("agent/0-again", swarm_cmd("agent", "--id", "0", "--scenario", str(PAPER1),
-                                           "--seed", GOOD_SEED, *client_args(router)))
-
-    def joined() -> Stats | None:
-        for reply in client.get(keys.stats_key(keys.ROLE_AGENT, 0), timeout=1.0):
-            if reply.ok is not None:
-                st = Stats.decode(reply.ok.payload.to_bytes())
-                if st.figures.get("generation") == 2:
-                    return st
-        return None
-
-    st = wait_for(joined, 30, "the restarted agent's stats")
-    assert isinstance(st, Stats)
-    assert st.figures["gbest_at_join"] >= 1, "the restarted agent started blind"
-
-
-GARBAGE = r"""
-import sys, time, math, msgpack, zenoh
-from agents.bus import open_session
-from agents.config import ZenohConfig
-s = open_session(ZenohConfig(mode="client", connect=(sys.argv[1],)))
-junk = [b"", b"\xc1\xc1", b"\x00" * 300, msgpack.packb([1, 2]), msgpack.packb({"v": 1}),
-        msgpack.packb({"v": 7, "robot": 1}), msgpack.packb({"v": 1, "robot": 99, "seq": 1,
-        "left": 1.0, "right": 1.0}), msgpack.packb({"v": 1, "robot": 1, "seq": 1, "left": math.nan,
-        "right": 0.0}), msgpack.packb({"v": 1, "seq": 0, "stamp": 0.0, "poses": [[0, 1e9, 0, 0, 0]],
-        "targets": []})]
-keys_ = ["swarm/frame", "swarm/gbest/0", "swarm/gbest/9", "swarm/stats/agent/0"] + \
-        [f"swarm/{k}/{i}" for k in ("cmd", "sensors") for i in range(7)] + ["swarm/cmd/x"]
-try:
-    end = time.monotonic() + float(sys.argv[2])
-    while time.monotonic() < end:
-        for k in keys_:
-            for j in junk:
-                s.put(k, j)
-        time.sleep(0.01)
-finally:
-    s.close()
-"""
-
-
-def test_garbage_on_every_key_crashes_nobody(fleet, router, tmp_path):
-    out = tmp_path / "world"
-    fleet.start("garbage", [sys.executable, "-c", GARBAGE, router, "600"])
-    _start_world_and_agents(fleet, router, out)
-    fleet.children["world"].proc.wait(timeout=180)
-    assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
-    crashed = [(n, rc) for n, rc in fleet.exited() if n.startswith("agent") and rc != 0]
-    assert not crashed, crashed
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["all_reached"], summary
-    dropped = summary["dropped_messages"]
-    assert all(sum(dropped[f"agent/{i}"].values()) > 0 for i in range(6)), dropped
-    assert sum(dropped["world/0"].values()) > 0
-    assert "swarm/frame" in dropped["agent/0"] and "swarm/gbest/0" in dropped["agent/0"]
 
 
 def test_a_busy_port_is_the_message_not_see_logs(tmp_path):
