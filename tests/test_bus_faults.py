@@ -5,6 +5,7 @@ they do with garbage or a frozen agent is exactly what a process does, in second
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import msgpack
@@ -66,7 +67,7 @@ def test_real_time_world_ticks_once_a_step():
     world, agents = swarm_nodes(sc)
     at: list[float] = []
     MemoryBus([*agents, world], tap=lambda k, _p, now: at.append(now) if k == keys.FRAME else None).run()
-    gaps = {round(b - a, 6) for a, b in zip(at, at[1:], strict=False)}
+    gaps = {round(b - a, 6) for a, b in itertools.pairwise(at)}
     assert gaps == {sc.step}, gaps
     assert world.summary is not None and world.summary["missed_ticks"] == 0
 
@@ -87,7 +88,7 @@ def test_a_frozen_agent_in_real_time_stops_its_robot_within_the_command_timeout_
     frozen_at = bus.now
     bus.freeze(agents[2])  # SIGSTOP: its token stays, it answers nothing
     bus.pump(until=lambda: bus.now >= frozen_at + 1.0)
-    moves = [b[0] for a, b in zip(track, track[1:], strict=False) if abs(a[1] - b[1]) + abs(a[2] - b[2]) > 1e-9]
+    moves = [b[0] for a, b in itertools.pairwise(track) if abs(a[1] - b[1]) + abs(a[2] - b[2]) > 1e-9]
     assert moves and moves[0] < frozen_at, "robot 2 was not moving before the freeze"
     # The world drops a command older than its timeout: the robot halts by the tick after.
     assert frozen_at < moves[-1] <= frozen_at + sc.command_timeout + sc.step, (frozen_at, moves[-1])

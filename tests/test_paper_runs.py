@@ -1,14 +1,15 @@
-"""Paper experiments 2 (obstacles) and 5 (moving target) as real multi-process runs over Zenoh."""
+"""Paper experiments 2 (obstacles) and 5 (moving target), both controllers, in-process:
+the same world and agent nodes as over Zenoh on the in-memory bus, whose runs are the
+Zenoh runs exactly (test_experiment.py, test_repro.py). The full paper run over Zenoh is
+test_swarm.py's."""
 
 from __future__ import annotations
-
-import json
-import subprocess
 
 import pytest
 from swarmkit import SCENARIOS
 
-from swarm.launch import swarm_cmd
+from world.local import run_local
+from world.scenario import load_scenario
 
 RUNS = [
     ("paper-2-one-target-obstacles", "paper", 1),
@@ -25,10 +26,7 @@ def test_every_robot_reaches_with_no_obstacle_collision(tmp_path, name, controll
     scenario.write_text(text.replace('name = "paper"  # or "improved"', f'name = "{controller}"'))
     assert f'name = "{controller}"' in scenario.read_text()
     out = tmp_path / "out"
-    proc = subprocess.run(swarm_cmd("run", str(scenario), "--out", str(out), "--seed", str(seed)),
-                          check=False, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    s = json.loads((out / "summary.json").read_text())
+    s, _ = run_local(load_scenario(scenario, seed), out)
     assert s["controller"] == controller
     assert s["all_reached"], s["reach_time_s"]
     assert s["collisions"]["robot_obstacle"] == 0
