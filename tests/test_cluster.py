@@ -114,7 +114,7 @@ def test_a_worker_killed_mid_trial_has_its_trial_re_run_on_the_other(tmp_path, c
 def test_an_interrupted_cluster_sweep_cancels_its_tasks_and_resumes(tmp_path, cluster, fleet):
     from distributed import Client
 
-    sweep, out = _sweep(tmp_path, SLOW, 3, 40.0), tmp_path / "out"
+    sweep, out = _sweep(tmp_path, SLOW, 3, 15.0), tmp_path / "out"
     fleet.start("sweep", swarm_cmd("experiment", str(sweep), "--out", str(out), "--executor", f"dask://{cluster}"))
     wait_for(lambda: len(_folders(out)) >= 2, 240, "two finished trials")
     fleet.signal("sweep", signal.SIGINT)

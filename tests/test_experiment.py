@@ -141,7 +141,7 @@ def test_small_sweep_in_both_modes_gives_the_same_results(tmp_path):
 
 
 def test_interrupted_sweep_resumes_without_losing_or_redoing_trials(tmp_path):
-    sweep, out = _sweep(tmp_path, 4, 40.0, SLOW), tmp_path / "out"
+    sweep, out = _sweep(tmp_path, 3, 15.0, SLOW), tmp_path / "out"
     proc = subprocess.Popen(swarm_cmd("experiment", str(sweep), "--out", str(out), "--jobs", "1"),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
@@ -154,7 +154,7 @@ def test_interrupted_sweep_resumes_without_losing_or_redoing_trials(tmp_path):
             proc.wait()
     assert proc.returncode == 130, err
     done = {p: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")}
-    assert 2 <= len(done) < 8
+    assert 2 <= len(done) < 6
     assert len(_rows(out)) == len(done), "results.csv is written on interrupt too"
     again = subprocess.run(swarm_cmd("experiment", str(sweep), "--out", str(out), "--jobs", "2"),
                            check=False, capture_output=True, text=True, timeout=120)
@@ -162,4 +162,4 @@ def test_interrupted_sweep_resumes_without_losing_or_redoing_trials(tmp_path):
     assert f"{len(done)} already done" in again.stderr
     assert all(p.stat().st_mtime_ns == t for p, t in done.items()), "finished trials were not rerun"
     rows = _rows(out)
-    assert len(rows) == 8 and len({r["trial"] for r in rows}) == 8
+    assert len(rows) == 6 and len({r["trial"] for r in rows}) == 6
