@@ -14,7 +14,7 @@ from swarmkit import SCENARIOS
 from agents import keys
 from agents.config import AgentConfig
 from agents.membus import MemoryBus
-from agents.messages import Frame
+from agents.messages import Frame, GBest
 from agents.node import AgentNode
 from world.core import WorldNode, WorldOptions
 from world.local import run_local, swarm_nodes
@@ -97,3 +97,29 @@ def test_a_frozen_agent_in_real_time_stops_its_robot_within_the_command_timeout_
     s = world.summary
     assert s is not None and s["all_reached"] and s["lost_agents"] == [], s
     assert s["missed_ticks"] >= 1.0 / sc.step - 1  # robot 2's second of silence
+
+
+def test_a_flood_of_forged_claims_is_refused_by_every_agent_and_changes_no_trajectory():
+    # As tests/test_deploy.py's flood over Zenoh: consistent fitness at the target's centre,
+    # for robots that were never there, at steps now and ahead, 50 a frame.
+    sc = dataclasses.replace(load_scenario(PAPER1, 5), time_limit=10.0)
+    world, agents = swarm_nodes(sc)
+    bus: MemoryBus
+    sent = [0]
+
+    def flood(key: str, payload: bytes, _now: float) -> None:
+        if key == keys.FRAME:
+            k = Frame.decode(payload).seq
+            for i in range(50):
+                n = sent[0] + i
+                bus.inject(keys.gbest_key(0), GBest(0, n % 6, 0.0, 160.0, 110.0, (k + n % 3) * sc.step,
+                                                    k + n % 3).encode())
+            sent[0] += 50
+
+    bus = MemoryBus([*agents, world], tap=flood)
+    bus.run()
+    s, (clean, _) = world.summary, run_local(sc)
+    assert s is not None and sent[0] > 10_000
+    same = ("reach_time_s", "path_length_cm", "collisions", "steps", "reflex_steps")
+    assert {k: s[k] for k in same} == {k: clean[k] for k in same}
+    assert all(a.core.claims_rejected > 0 for a in agents), [a.core.claims_rejected for a in agents]
