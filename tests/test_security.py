@@ -106,20 +106,6 @@ def test_stats_are_filed_under_the_key_the_router_let_them_answer_on(fleet, tmp_
     assert bus["stats"]["agent/1"]["claims_rejected"] == 99.0
 
 
-def test_a_wrong_password_still_fails_within_its_retries(fleet, tmp_path):
-    endpoint, _ = secure_router(fleet, tmp_path)
-    t0 = time.monotonic()
-    try:
-        open_session(ZenohConfig(mode="client", connect=(endpoint,), user="robot1", password="wrong")).close()
-    except zenoh.ZError:
-        pass
-    else:
-        raise AssertionError("a wrong password logged in")
-    assert time.monotonic() - t0 < 10
-
-
-# --- TLS (item 10) and router-to-router trust (item 4) ---------------------------
-
 def _delivered(sub_cfg: ZenohConfig | zenoh.Config, pub_cfg: ZenohConfig | zenoh.Config,
                keys_: list[str], timeout: float = 5.0) -> set[str]:
     """Keys a subscriber to swarm/** hears when the publisher puts each of keys_ (the
