@@ -6,6 +6,7 @@
     swarm/gbest/<target>      agent      <-> agent a claim of a best position for a target (put)
     swarm/known/<robot>       agent       -> joiner the gBest that robot's agent holds (queryable, one vote)
     swarm/end                 world       -> all   the run is over (agents and `swarm run` then exit)
+    swarm/camera              world       -> tracker a rendered overhead image, one a step (--hil --camera)
     swarm/stats/<process>     any process -> all   dropped-message counters (put + queryable)
     swarm/alive/<role>/<id>   liveliness tokens: agent/<robot>, world/0, tracker/0, gateway/0
 """
@@ -22,6 +23,7 @@ CMD_ALL: Final = f"{ROOT}/cmd/*"
 GBEST_ALL: Final = f"{ROOT}/gbest/*"
 KNOWN_ALL: Final = f"{ROOT}/known/*"
 END: Final = f"{ROOT}/end"
+CAMERA: Final = f"{ROOT}/camera"
 STATS_ALL: Final = f"{ROOT}/stats/**"
 ALIVE_ALL: Final = f"{ROOT}/alive/**"
 ALIVE_AGENTS: Final = f"{ROOT}/alive/agent/*"

@@ -369,6 +369,30 @@ class Stats:
 
 
 @dataclass(frozen=True)
+class CameraImage:
+    """An overhead camera image on keys.CAMERA, JPEG-encoded as a USB camera's MJPG
+    stream is: the world's rendering of step `seq` at `stamp` (simulated s), which the
+    tracker reads as a camera frame (--hil --camera). The whole message stays under
+    const.MAX_MESSAGE_SIZE, which the bus enforces."""
+
+    KIND: ClassVar[str] = "camera"
+    seq: int
+    stamp: float
+    jpeg: bytes
+
+    def encode(self) -> bytes:
+        return _pack({"seq": self.seq, "stamp": self.stamp, "jpeg": self.jpeg})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> CameraImage:
+        o = _unpack(data, cls.KIND)
+        jpeg = _field(o, "jpeg")
+        if not isinstance(jpeg, bytes) or not jpeg.startswith(b"\xff\xd8"):
+            raise BadMessage("jpeg is not JPEG bytes")
+        return cls(_seq(_field(o, "seq")), _stamp(_field(o, "stamp")), jpeg)
+
+
+@dataclass(frozen=True)
 class RunEnd:
     """The world's last word on keys.END: why the run ended, at `stamp` (simulated s)."""
 

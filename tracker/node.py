@@ -22,21 +22,22 @@ import numpy as np
 import zenoh
 
 from agents import keys
-from agents.bus import Stop, session_for
+from agents.bus import Drops, Inbox, Stop, session_for
 from agents.config import ConfigError, ZenohConfig
 from agents.const import STATS_PERIOD
-from agents.messages import Frame, Stats
+from agents.messages import CameraImage, Frame, RunEnd, Stats
 from tracker import geometry as g
 from tracker.arena import ArenaConfig, load_arena
 from tracker.calibrate import load_calibration
-from tracker.detect import Detector
-from tracker.locate import Locator, PoseBook
+from tracker.core import TrackerCore
 from tracker.preview import annotate
 
 log = logging.getLogger(__name__)
 
 PREVIEW_PERIOD = 1.0  # s wall, how often --preview's PNG is rewritten
 CAMERA_GIVE_UP = 5.0  # s wall without a frame from a live camera before the tracker stops
+LOCKSTEP = "lockstep"  # --camera lockstep: the world's rendered images on keys.CAMERA (--hil --camera)
+LOCKSTEP_FPS = 25.0  # only the --video-out file's frame rate in lockstep
 
 
 class SourceError(ConfigError):
@@ -46,7 +47,7 @@ class SourceError(ConfigError):
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    camera: str  # device index, video file or stream URL
+    camera: str  # device index, video file, stream URL or LOCKSTEP
     arena: ArenaConfig
     intrinsics: g.Intrinsics | None  # None: estimated from the fixed markers (uncalibrated)
     zenoh: ZenohConfig
@@ -141,49 +142,78 @@ class _Outputs:
 class TrackerNode:
     def __init__(self, cfg: TrackerConfig) -> None:
         self.cfg = cfg
-        self.detector = Detector(cfg.arena.dictionary)
-        self.locator = Locator(cfg.arena, cfg.intrinsics)
-        self.book = PoseBook(cfg.arena, epoch=time.time_ns())  # later than any earlier run's
-        self.frames = 0
-        self.sightings = 0
-        self.rejected = 0
-        self.no_arena = 0  # frames the arena could not be placed in (published without robots)
-        self.trouble = ""  # why, the last time
-        self.busy = 0.0  # s wall spent detecting and locating
+        self.core = TrackerCore(cfg.arena, cfg.intrinsics, epoch=time.time_ns())  # later than any earlier run's
+        self.bad_images = 0  # lockstep images that could not be decoded or did not fit the calibration
 
     def stats(self) -> Stats:
-        n = max(1, self.frames)
-        return Stats(f"{keys.ROLE_TRACKER}/0", {}, {
-            "frames": self.frames, "sightings": self.sightings, "rejected": self.rejected,
-            "no_arena_frames": self.no_arena, "seen_fraction": self.sightings / (n * self.cfg.arena.robots),
-            "ms_per_frame": 1000 * self.busy / n})
+        st = self.core.stats()
+        return Stats(st.process, st.dropped, st.figures | {"bad_images": self.bad_images})
 
     def run(self, stop: Stop) -> None:
         cfg = self.cfg
-        cap, is_file = open_source(cfg.camera)
+        lockstep = cfg.camera == LOCKSTEP
+        cap, is_file = (None, False) if lockstep else open_source(cfg.camera)
         out = _Outputs(cfg)
         try:
-            fps = cap.get(cv2.CAP_PROP_FPS)
+            fps = LOCKSTEP_FPS if cap is None else cap.get(cv2.CAP_PROP_FPS)
             fps = fps if 1.0 <= fps <= 1000.0 else 30.0
             with session_for(cfg.zenoh) as s:
                 # A camera cannot wait: a slow link drops a frame rather than stall the capture.
-                pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.DROP)
+                # In lockstep the world waits for every frame instead, so none may be dropped.
+                pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.BLOCK
+                                          if lockstep else zenoh.CongestionControl.DROP)
                 stats_key = keys.stats_key(keys.ROLE_TRACKER, 0)
                 stats_q = s.declare_queryable(stats_key, lambda q: q.reply(stats_key, self.stats().encode()))
                 token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_TRACKER, 0))
-                log.info("tracker reading %s (%s, %.1f fps)", cfg.camera, "file" if is_file else "live", fps)
-                self._loop(stop, cap, is_file, fps, out, lambda f: pub.put(f.encode()),
-                           lambda: s.put(stats_key, self.stats().encode()))
-                s.put(stats_key, self.stats().encode())
-                token.undeclare()
-                stats_q.undeclare()
-                pub.undeclare()
+                try:
+                    if cap is None:
+                        log.info("tracker reading the world's rendered images (lockstep)")
+                        self._lockstep(stop, s, out, lambda f: pub.put(f.encode()))
+                    else:
+                        log.info("tracker reading %s (%s, %.1f fps)", cfg.camera, "file" if is_file else "live", fps)
+                        self._loop(stop, cap, is_file, fps, out, lambda f: pub.put(f.encode()),
+                                   lambda: s.put(stats_key, self.stats().encode()))
+                    s.put(stats_key, self.stats().encode())
+                finally:
+                    token.undeclare()
+                    stats_q.undeclare()
+                    pub.undeclare()
         finally:
             out.close()
-            cap.release()
+            if cap is not None:
+                cap.release()
         st = self.stats().figures
-        log.info("tracker done: %d frames, robots seen %.1f %%, %.1f ms a frame", self.frames,
+        log.info("tracker done: %d frames, robots seen %.1f %%, %.1f ms a frame", self.core.frames,
                  100 * st["seen_fraction"], st["ms_per_frame"])
+
+    def _lockstep(self, stop: Stop, s: zenoh.Session, out: _Outputs, publish: Any) -> None:
+        """The lockstep image source: the world's rendered image of step k in, frame k out,
+        until the world announces the end. Bad images are counted, never fatal."""
+        inbox = Inbox()
+        inbox.subscribe(s, keys.CAMERA, CameraImage.KIND)
+        inbox.subscribe(s, keys.END, RunEnd.KIND)
+        drops = Drops()
+        while not stop:
+            item = inbox.get(0.1)
+            if item is None:
+                continue
+            key, payload, kind = item
+            if kind == RunEnd.KIND:
+                return
+            msg = drops.decode(key, payload, CameraImage.decode, None)
+            if msg is None:
+                self.bad_images += 1
+                continue
+            img = cv2.imdecode(np.frombuffer(msg.jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+            if img is None:
+                self.bad_images += 1
+                log.warning("image %d: not a decodable JPEG", msg.seq)
+                continue
+            try:
+                self.step(img, msg.stamp, publish, out, LOCKSTEP_FPS, msg.seq)
+            except SourceError as exc:
+                self.bad_images += 1
+                log.warning("image %d: %s", msg.seq, exc)
 
     def _loop(self, stop: Stop, cap: cv2.VideoCapture, is_file: bool, fps: float, out: _Outputs,
               publish: Any, publish_stats: Any) -> None:
@@ -215,38 +245,26 @@ class TrackerNode:
                 publish_stats()
                 stats_at = time.monotonic() + STATS_PERIOD
 
-    def step(self, img: np.ndarray, stamp: float, publish: Any, out: _Outputs, fps: float) -> Frame:
-        t0 = time.perf_counter()
-        h, w = img.shape[:2]
-        if self.locator.intrinsics is not None and self.locator.intrinsics.size != (w, h):
-            try:
-                self.locator.intrinsics = self.locator.intrinsics.scaled((w, h))
-            except ValueError as exc:
-                raise SourceError(f"{self.cfg.camera}: {exc}") from None
-        detections = self.detector.detect(img)
-        located = self.locator.locate(detections, (w, h))
-        self.busy += time.perf_counter() - t0
-        if located.camera is None:
-            self.no_arena += 1
-            if self.no_arena in (1, 100):
-                log.warning("cannot place the arena (frame %d): %s", self.frames, located.trouble)
-            self.trouble = located.trouble
-        frame = self.book.frame(stamp, located.robots)
-        publish(frame)
-        self.frames += 1
-        self.sightings += len(located.robots)
-        self.rejected += located.rejected
-        out.poses(frame)
+    def step(self, img: np.ndarray, stamp: float, publish: Any, out: _Outputs, fps: float,
+             seq: int | None = None) -> Frame:
+        try:
+            seen = self.core.step(img, stamp, seq)
+        except ValueError as exc:
+            raise SourceError(f"{self.cfg.camera}: {exc}") from None
+        publish(seen.frame)
+        out.poses(seen.frame)
         if out.wants_image:
-            out.image(annotate(img, self.cfg.arena, self.locator.intrinsics, located, detections, stamp), fps)
-        return frame
+            out.image(annotate(img, self.cfg.arena, self.core.locator.intrinsics, seen.located, seen.detections,
+                               stamp), fps)
+        return seen.frame
 
 
 def main(cfg: TrackerConfig) -> int:
     node = TrackerNode(cfg)
     node.run(Stop().install())
-    if node.frames and node.no_arena == node.frames:  # a whole video and not one robot placed: say so, fail
-        print(f"swarm tracker: the arena was placed in none of {node.frames} frames: {node.trouble}",
+    core = node.core
+    if core.frames and core.no_arena == core.frames:  # a whole video and not one robot placed: say so, fail
+        print(f"swarm tracker: the arena was placed in none of {core.frames} frames: {core.trouble}",
               file=sys.stderr)
         return 1
     return 0
