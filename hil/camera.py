@@ -100,7 +100,7 @@ class Camera:
         # The tracker reads the calibration file; the lens we render with must be that one.
         self.rig = render.Rig(load_calibration(cal_path), rig.pose)
         self.rng = np.random.default_rng(sc.seed ^ RNG_SALT)
-        self.renderer = render.Renderer(self.arena, self.rig, self.rng)
+        self.renderer = render.Renderer(self.arena, self.rig, self.rng, noise_pool=True)
         self.truth: dict[int, tuple[Pose, ...]] = {}  # step -> the poses rendered, until scored
         self.frames = self.missing = self.seen = self.expected = 0
         self.err_mm: list[float] = []

@@ -25,7 +25,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
@@ -33,7 +33,7 @@ from agents import keys
 from agents.bus import Drops, Inbox, Stop, fetch, session_for
 from agents.config import ZenohConfig
 from agents.const import READY_TIMEOUT, STATS_PERIOD
-from agents.messages import Frame, SensorReport, Stats, WheelCommand
+from agents.messages import Frame, RunEnd, SensorReport, Stats, WheelCommand
 from gateway import payload as pl
 from hil import record
 from hil import robotsim as rs
@@ -44,6 +44,9 @@ from hil.xbee import BROADCAST, SimXBee, Transmission, address, from_robot, to_r
 from world.plot import write_run
 from world.scenario import Scenario
 from world.sim import make_arena
+
+if TYPE_CHECKING:
+    from hil.camera import Camera
 
 log = logging.getLogger(__name__)
 PORT_NAME = "ttyXBEE"  # the coordinator's pty, as a symlink in the run directory
@@ -63,6 +66,7 @@ class HilWorldConfig:
     build: Path  # where the firmware and harness are built
     ready_timeout: float = READY_TIMEOUT  # s wall
     progress: bool = True
+    camera: bool = False  # the real tracker reads rendered images (hil/camera.py) and publishes the frames
 
 
 class HilWorld:
@@ -94,6 +98,13 @@ class HilWorld:
         self.count = {"missed_commands": 0, "frames_missing": 0, "superseded": 0, "reports_missing": 0,
                       "garbage_bytes": 0, "garbage_frames": 0}
         self.garbage_due = sorted(cfg.hil.garbage, key=lambda g: g.at)
+        self.camera: Camera | None = None
+        if cfg.camera:
+            from hil.camera import Camera  # OpenCV only for --camera: it costs the world's start-up
+
+            self.camera = Camera(cfg.out, sc)
+        self.tracked: Frame | None = None  # the tracker's newest frame
+        self.tracker_alive = False
 
     # --- the bus --------------------------------------------------------------------
     def _drain(self, inbox: Inbox, timeout: float) -> None:
@@ -106,12 +117,18 @@ class HilWorld:
             up = payload == b"1"
             if role == keys.ROLE_GATEWAY:
                 self.gateway_alive = up
+            elif role == keys.ROLE_TRACKER:
+                self.tracker_alive = up
             elif ident.isdigit():
                 (self.alive.add if up else self.alive.discard)(int(ident))
         elif kind == WheelCommand.KIND:
             cmd = self.drops.decode(key, payload, WheelCommand.decode, self.cfg.scenario.limits)
             if cmd is not None and keys.cmd_key(cmd.robot) == key:
                 self.latest[cmd.robot] = cmd
+        elif kind == Frame.KIND:
+            frame = self.drops.decode(key, payload, Frame.decode, self.cfg.scenario.limits)
+            if frame is not None:
+                self.tracked = frame
         elif kind == SensorReport.KIND:
             rep = self.drops.decode(key, payload, SensorReport.decode, self.cfg.scenario.limits)
             if rep is not None:
@@ -250,10 +267,16 @@ class HilWorld:
         inbox.subscribe(s, keys.SENSORS_ALL, SensorReport.KIND)
         inbox.liveliness(s, keys.ALIVE_AGENTS, "alive")
         inbox.liveliness(s, keys.alive_key(keys.ROLE_GATEWAY, 0), "alive")
+        if self.camera is not None:
+            inbox.subscribe(s, keys.FRAME, Frame.KIND)
+            inbox.liveliness(s, keys.alive_key(keys.ROLE_TRACKER, 0), "alive")
         token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_WORLD, 0))
-        frame_pub = s.declare_publisher(keys.FRAME, congestion_control=zenoh.CongestionControl.BLOCK)
+        # With the camera, the tracker publishes the frames; we publish its images.
+        frame_pub = s.declare_publisher(keys.FRAME if self.camera is None else keys.CAMERA,
+                                        congestion_control=zenoh.CongestionControl.BLOCK)
         try:
-            self._wait(inbox, lambda: len(self.alive) == self.n and self.gateway_alive, cfg.ready_timeout, stop)
+            self._wait(inbox, lambda: len(self.alive) == self.n and self.gateway_alive and (
+                self.camera is None or self.tracker_alive), cfg.ready_timeout, stop)
             deadline = time.monotonic() + cfg.ready_timeout
             while not stop and time.monotonic() < deadline and not self._link_up(s):
                 self._drain(inbox, 0.1)
@@ -267,7 +290,12 @@ class HilWorld:
                     sys.stderr.write(f"t={arena.t:7.2f} s  reached {reached}/{self.n}  (hil)\r")
             wall = time.monotonic() - wall0
             stats = self._gather(s)
+            # The end of the run, as the world core announces it: agents and the tracker exit.
+            reason = "all reached" if all(t is not None for t in arena.reach_time) else (
+                "stopped" if stop else "time limit")
+            s.put(keys.END, RunEnd(reason, arena.t).encode())
         finally:
+            frame_pub.undeclare()
             token.undeclare()
         summary = self.summary(wall, stats, bodies)
         write_run(cfg.out, arena, summary)
@@ -278,7 +306,12 @@ class HilWorld:
         arena, wait = self.arena, self.cfg.scenario.lockstep_timeout
         k = arena.k
         self.frame_at = time.monotonic()
-        frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
+        if self.camera is None:
+            frame_pub.put(Frame(k, arena.t, arena.poses(), arena.target_messages()).encode())
+        else:
+            frame_pub.put(self.camera.image(k, arena.t, arena.poses()).encode())
+            got = self._wait(inbox, lambda: self.tracked is not None and self.tracked.seq >= k, wait, stop)
+            self.camera.score(k, self.tracked if got and self.tracked is not None and self.tracked.seq == k else None)
         if not self._wait(inbox, functools.partial(self._answered, k), wait, stop):
             self.count["missed_commands"] += 1
         if self.gateway_alive and not self._wait(inbox, functools.partial(self._forwarded, k), wait, stop):
@@ -337,7 +370,11 @@ class HilWorld:
         gw = stats.get(f"{keys.ROLE_GATEWAY}/0")
         figures = record.hil(self.cfg.hil, bodies, self.status, self.radio.counts.figures(self.arena.t), self.count,
                              self.lat, {} if gw is None else dict(gw.figures))
-        return self.arena.record(wall, dropped) | {"mode": "hil", "hil": figures}
+        out = self.arena.record(wall, dropped) | {"mode": "hil", "hil": figures}
+        if self.camera is not None:
+            tr = stats.get(f"{keys.ROLE_TRACKER}/0")
+            out["tracker"] = self.camera.figures({} if tr is None else dict(tr.figures))
+        return out
 
 
 def main(cfg: HilWorldConfig) -> int:

@@ -72,6 +72,9 @@ def _hil_args(p: argparse.ArgumentParser) -> None:
                    help="radio mode, loss and latency, and faults to inject (docs/hil.md)")
     p.add_argument("--hil-build", type=Path, metavar="DIR",
                    help="where the firmware and simavr harness are built (default: OUT/firmware)")
+    p.add_argument("--camera", action="store_true",
+                   help="with --hil: the world renders each step's overhead image and the real `swarm tracker` "
+                        "publishes the poses it finds in it (docs/hil.md)")
 
 
 def _run_parsers(sub: argparse._SubParsersAction) -> None:
@@ -96,7 +99,7 @@ def _run_parsers(sub: argparse._SubParsersAction) -> None:
     _seed(d)
     _sets(d, "scenario")
     d.set_defaults(func=c.run, scenario=c.DEMO_SCENARIO, port=None, record=None, per_process=1,
-                   in_process=False, clock=None, hil=False, hil_config=None, hil_build=None)
+                   in_process=False, clock=None, hil=False, hil_config=None, hil_build=None, camera=False)
 
     ex = sub.add_parser("experiment", help="run a sweep of trials: results.csv, summary table, plots")
     ex.add_argument("sweep", type=Path, metavar="SWEEP.toml", help="sweep TOML (experiments/*.toml)")

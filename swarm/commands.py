@@ -34,7 +34,7 @@ def run(a: argparse.Namespace) -> int:
 
     scenario = materialise(a.scenario, a.sets, a.out / "scenario.toml")
     return run_mod.main(run_mod.RunConfig(scenario, a.out, a.seed, a.clock, a.port, a.record, a.per_process,
-                                          a.in_process, a.hil, a.hil_config, a.hil_build))
+                                          a.in_process, a.hil, a.hil_config, a.hil_build, a.camera))
 
 
 def experiment(a: argparse.Namespace) -> int:
@@ -129,6 +129,8 @@ def world(a: argparse.Namespace) -> int:
     from world.scenario import load_scenario
 
     sc = load_scenario(a.scenario, a.seed, a.clock)
+    if a.camera and not a.hil:
+        raise ConfigError("--camera runs with --hil")
     if a.hil:
         from hil import world as hil_world
         from hil.config import load_hil_config
@@ -136,7 +138,8 @@ def world(a: argparse.Namespace) -> int:
         if a.out is None or sc.clock != "lockstep":
             raise ConfigError("--hil needs --out and runs in lockstep")
         return hil_world.main(hil_world.HilWorldConfig(
-            sc, zenoh_of(a), a.out, load_hil_config(a.hil_config, sc.robots), a.hil_build or a.out / "firmware"))
+            sc, zenoh_of(a), a.out, load_hil_config(a.hil_config, sc.robots), a.hil_build or a.out / "firmware",
+            camera=a.camera))
     return world_node.main(world_node.WorldConfig(sc, zenoh_of(a), a.out, a.wait_agents, checkpoint=a.checkpoint,
                                                   allow_missing=a.allow_missing))
 

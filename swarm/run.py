@@ -38,6 +38,7 @@ class RunConfig:
     hil: bool = False  # hardware in the loop: firmware in simavr, the real gateway, a radio model
     hil_config: Path | None = None
     hil_build: Path | None = None  # firmware build directory; default OUT/firmware
+    camera: bool = False  # with hil: rendered images through the real tracker (hil/camera.py)
 
 
 class RunFailed(RuntimeError):
@@ -59,6 +60,7 @@ def run(cfg: RunConfig) -> dict[str, Any]:
     cfg.out.mkdir(parents=True, exist_ok=True)
     summary_path = cfg.out / "summary.json"
     summary_path.unlink(missing_ok=True)
+    rig = _camera_rig(cfg, sc)  # written before the world and the tracker start: both read it
     with Fleet(log_dir=cfg.out / "logs") as fleet, ExitStack() as stack:
         fleet.start("router", swarm_cmd("router", "--listen", endpoint))
         wait_port(port)
@@ -70,6 +72,11 @@ def run(cfg: RunConfig) -> dict[str, Any]:
                                        *clock, *hil), show_stderr=True)
         if cfg.hil:
             _start_gateway(fleet, cfg, sc, common)
+        if rig is not None:
+            from tracker.node import LOCKSTEP
+
+            fleet.start("tracker", swarm_cmd("tracker", "track", "--camera", LOCKSTEP, "--arena", str(rig[0]),
+                                             "--calibration", str(rig[1]), *common))
         for i in range(0, sc.robots, cfg.per_process):
             ids = f"{i}-{min(i + cfg.per_process, sc.robots) - 1}"
             which = ["--id", str(i)] if cfg.per_process == 1 else ["--ids", ids]
@@ -100,6 +107,8 @@ def _check_free(port: int) -> None:
 
 
 def _hil_args(cfg: RunConfig, sc: Scenario) -> list[str]:
+    if cfg.camera and not cfg.hil:
+        raise ConfigError("--camera runs with --hil (the world renders images only in hardware-in-the-loop runs)")
     if not cfg.hil:
         return []
     if sc.clock != "lockstep":
@@ -108,7 +117,8 @@ def _hil_args(cfg: RunConfig, sc: Scenario) -> list[str]:
 
     load_hil_config(cfg.hil_config, sc.robots)  # fail here, before any process starts
     out = ["--hil", "--hil-build", str(cfg.hil_build or cfg.out / "firmware")]
-    return out + (["--hil-config", str(cfg.hil_config)] if cfg.hil_config else [])
+    return out + (["--hil-config", str(cfg.hil_config)] if cfg.hil_config else []) + (
+        ["--camera"] if cfg.camera else [])
 
 
 def _start_gateway(fleet: Fleet, cfg: RunConfig, sc: Scenario, common: list[str]) -> None:
@@ -121,6 +131,15 @@ def _start_gateway(fleet: Fleet, cfg: RunConfig, sc: Scenario, common: list[str]
                          load_hil_config(cfg.hil_config, sc.robots).mode)
     fleet.start("gateway", swarm_cmd("gateway", "--port", str(hil_world.port_path(cfg.out)),
                                      "--robots", str(robots), *common))
+
+
+def _camera_rig(cfg: RunConfig, sc: Scenario) -> tuple[Path, Path] | None:
+    """The arena file and calibration the world renders with and the real tracker reads."""
+    if not cfg.camera:
+        return None
+    from hil.camera import write_rig
+
+    return write_rig(cfg.out, sc)
 
 
 def _run_in_process(cfg: RunConfig, sc: Scenario) -> dict[str, Any]:

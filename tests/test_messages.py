@@ -8,6 +8,7 @@ import pytest
 from agents.messages import (
     SCHEMA_VERSION,
     BadMessage,
+    CameraImage,
     Frame,
     GBest,
     Limits,
@@ -33,6 +34,8 @@ GOLDEN = {
         "86a17602a373657107a57374616d70cb3fd1eb851eb851eca565706f636803a5706f736573919500cb402400000000"
         "0000cb4034000000000000cb3fe0000000000000cb3fd1eb851eb851eca774617267657473919400cb406400000000"
         "0000cb405b800000000000cb4039000000000000",
+    CameraImage(4, 0.16, b"\xff\xd8\xff\xd9"):  # the JPEG start and end markers only
+        "84a17602a373657104a57374616d70cb3fc47ae147ae147ba46a706567c404ffd8ffd9",
 }
 
 
@@ -41,6 +44,17 @@ def test_golden_bytes_and_round_trip(msg):
     data = msg.encode()
     assert data.hex() == GOLDEN[msg]
     assert type(msg).decode(data, LIMITS) == msg
+
+
+@pytest.mark.parametrize(("fields", "reason"), [
+    ({"seq": 1, "stamp": 0.0, "jpeg": "\xff\xd8"}, "JPEG"),  # text, not bytes
+    ({"seq": 1, "stamp": 0.0, "jpeg": b"\x89PNG\r\n"}, "JPEG"),
+    ({"seq": 1, "stamp": 0.0}, "jpeg"),
+    ({"seq": -1, "stamp": 0.0, "jpeg": b"\xff\xd8"}, "seq"),
+])
+def test_camera_image_refuses_what_is_not_a_jpeg_of_a_step(fields, reason):
+    with pytest.raises(BadMessage, match=reason):
+        CameraImage.decode(msgpack.packb({"v": SCHEMA_VERSION, **fields}, use_bin_type=True))
 
 
 def test_stats_round_trip():

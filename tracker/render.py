@@ -25,6 +25,7 @@ from tracker.detect import dictionary
 Image = NDArray[np.uint8]
 # cv2's stubs type every array loosely; these modules pass float32 images around.
 Floats = NDArray[Any]
+POOL_PAD = 64  # px: a pooled noise field is this much larger than the image each way
 
 
 @dataclass(frozen=True)
@@ -126,7 +127,7 @@ class Renderer:
     happens once."""
 
     def __init__(self, arena: ArenaConfig, rig: Rig, rng: np.random.Generator, blur: float = 0.8,
-                 noise: float = 3.0, jpeg: int | None = None) -> None:
+                 noise: float = 3.0, jpeg: int | None = None, noise_pool: bool = False) -> None:
         self.arena, self.rig, self.blur, self.noise, self.jpeg = arena, rig, blur, noise, jpeg
         w, h = rig.intrinsics.size
         intr = rig.intrinsics
@@ -155,6 +156,12 @@ class Renderer:
         vignette = 1 - 0.25 * (((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (w / 2)) ** 2)
         self.light = np.clip((0.85 + gx * (xx / w - 0.5) + gy * (yy / h - 0.5) + 0.25 * spot) * vignette,
                              0.5, 1.25).astype(np.float32)
+        # noise_pool: each frame's sensor noise is a window of one larger field drawn once, at an
+        # offset drawn per frame. Fresh normal draws for 1600x1200 took 26 ms a frame, more than
+        # everything else a frame costs; a lockstep run renders one every step.
+        self._pool: Floats | None = None
+        if noise_pool:
+            self._pool = rng.normal(0.0, noise, (h + POOL_PAD, w + POOL_PAD)).astype(np.float32)
         self._maps: tuple[Floats, Floats] | None = None
         if np.any(intr.dist):
             self._maps = cv2.initInverseRectificationMap(intr.matrix, intr.dist, np.eye(3), intr.matrix,
@@ -183,7 +190,11 @@ class Renderer:
             img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderValue=0.0)
         if self.blur > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur)
-        img += rng.normal(0.0, self.noise, img.shape).astype(np.float32)
+        if self._pool is not None:
+            dy, dx = rng.integers(0, POOL_PAD, 2)
+            img += self._pool[dy:dy + img.shape[0], dx:dx + img.shape[1]]
+        else:
+            img += rng.normal(0.0, self.noise, img.shape).astype(np.float32)
         out = np.clip(img, 0, 255).astype(np.uint8)
         if self.jpeg is not None:
             _, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg])

@@ -86,6 +86,24 @@ def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path, scenario: s
     assert abs(mean[0] - mean[1]) <= 0.25 * mean[1], mean
 
 
+def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
+    """--hil --camera: the world renders every step, the real tracker process finds the robots in
+    it and publishes the frames the agents steer by. It runs under paper-1's own time limit
+    (300 s simulated): the run ends at all reached, ~30 s simulated, ~750 rendered and tracked
+    frames (~60 s wall on an idle machine; docs/hil.md). A shorter limit could not show all
+    reached, which is what says the tracker's poses are good enough to steer by."""
+    s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", hil=True, hil_build=hil_build,
+                      camera=True))
+    assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
+    assert s["collisions"]["robot_obstacle"] == 0 and s["collisions"]["robot_robot"] == 0
+    tr = s["tracker"]
+    assert tr["frames"] == s["steps"] and tr["frames_missing"] == 0, tr  # one tracked frame a step
+    assert tr["tracker"]["frames"] == s["steps"] and tr["tracker"]["bad_images"] == 0, tr
+    assert tr["detection_rate"] >= 0.98, tr
+    assert tr["pose_error_mm"]["p95"] <= 2.0, tr
+    assert s["hil"]["missed_commands"] == 0 and s["dropped_total"] == 0
+
+
 def test_hil_lockstep_is_reproducible(tmp_path: Path, hil_build: Path):
     sc = short(tmp_path, limit=3.0, seed=5)
     a = run(RunConfig(sc, tmp_path / "a", hil=True, hil_build=hil_build))
