@@ -99,14 +99,14 @@ def firmware_latency(build: Path, samples: int) -> dict[str, dict[str, float] | 
     return {k: percentiles(v) for k, v in out.items()}
 
 
-def one(n: int, sim_s: float, hil: bool, mode: str, build: Path) -> dict:
+def one(n: int, sim_s: float, hil: bool, mode: str, build: Path, camera: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as d:
         sc = Path(d) / "sc.toml"
         sc.write_text(SCENARIO.format(n=n, t=sim_s))
         cfg = Path(d) / "hil.toml"
         cfg.write_text(f'[radio]\nmode = "{mode}"\n')
         return run(RunConfig(sc, Path(d) / "out", clock="lockstep", hil=hil, hil_config=cfg if hil else None,
-                             hil_build=build))
+                             hil_build=build, camera=camera))
 
 
 def main() -> None:
@@ -125,12 +125,14 @@ def main() -> None:
           f"{'hil/ref':>8} {'fw CPU s':>9} {'world CPU s':>11}")
     for n in sizes:
         ref = one(n, a.sim_s, False, "unicast", build)
-        for mode in ("unicast", "packed") if n == 6 else ("unicast",):
-            s = one(n, a.sim_s, True, mode, build)
+        for mode in ("unicast", "packed", "camera") if n == 6 else ("unicast",):
+            # camera: unicast with the world rendering every step for the real tracker (--hil --camera)
+            s = one(n, a.sim_s, True, "unicast" if mode == "camera" else mode, build, camera=mode == "camera")
             cpu = s["hil"]["cpu"]
             ratio = s["speedup"] / ref["speedup"]
             rows.append({"robots": n, "mode": mode, "speedup": s["speedup"], "ref_speedup": ref["speedup"],
-                         "cpu": cpu, "latency_ms": s["hil"]["latency_ms"], "radio": s["hil"]["radio"]})
+                         "cpu": cpu, "latency_ms": s["hil"]["latency_ms"], "radio": s["hil"]["radio"],
+                         "tracker": s.get("tracker")})
             print(f"{n:>6} {'hil ' + mode:>12} {s['sim_time_s']:>6.1f} {s['wall_time_s']:>7.1f} "
                   f"{s['speedup']:>7.2f} {ref['speedup']:>10.2f} {ratio:>8.2f} {cpu['firmware_s']:>9.1f} "
                   f"{cpu['world_s']:>11.1f}")
