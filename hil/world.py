@@ -290,10 +290,11 @@ class HilWorld:
                     sys.stderr.write(f"t={arena.t:7.2f} s  reached {reached}/{self.n}  (hil)\r")
             wall = time.monotonic() - wall0
             stats = self._gather(s)
-            # The end of the run, as the world core announces it: agents and the tracker exit.
-            reason = "all reached" if all(t is not None for t in arena.reach_time) else (
-                "stopped" if stop else "time limit")
-            s.put(keys.END, RunEnd(reason, arena.t).encode())
+            # The end of the run, once everybody's stats are in, as the world core announces it:
+            # agents and the lockstep tracker exit on it. Not when stopped by a signal (nor there).
+            if not stop:
+                reason = "all reached" if all(t is not None for t in arena.reach_time) else "time limit"
+                s.put(keys.END, RunEnd(reason, arena.t).encode())
         finally:
             frame_pub.undeclare()
             token.undeclare()
@@ -312,6 +313,7 @@ class HilWorld:
             frame_pub.put(self.camera.image(k, arena.t, arena.poses()).encode())
             got = self._wait(inbox, lambda: self.tracked is not None and self.tracked.seq >= k, wait, stop)
             self.camera.score(k, self.tracked if got and self.tracked is not None and self.tracked.seq == k else None)
+            self.frame_at = time.monotonic()  # the frame is out now: the latency figures start here
         if not self._wait(inbox, functools.partial(self._answered, k), wait, stop):
             self.count["missed_commands"] += 1
         if self.gateway_alive and not self._wait(inbox, functools.partial(self._forwarded, k), wait, stop):

@@ -2,8 +2,11 @@
 
 It publishes exactly what the simulated world publishes (agents cannot tell
 which is talking), holds the tracker liveliness token and answers for its
-counters like every other process. It subscribes to nothing, so it has no
-drops to count. A robot not seen keeps its last pose and old stamp (`PoseBook`).
+counters like every other process. A robot not seen keeps its last pose and
+old stamp (`PoseBook`). Every image goes through the same I/O-free step
+(tracker/core.py); the runners here feed it from a camera, a video file or, with
+`--camera lockstep`, the world's rendered images on keys.CAMERA (the only source
+it subscribes to, so the only one with drops to count).
 """
 
 from __future__ import annotations
@@ -144,10 +147,11 @@ class TrackerNode:
         self.cfg = cfg
         self.core = TrackerCore(cfg.arena, cfg.intrinsics, epoch=time.time_ns())  # later than any earlier run's
         self.bad_images = 0  # lockstep images that could not be decoded or did not fit the calibration
+        self.drops = Drops()  # lockstep only: the camera loop subscribes to nothing
 
     def stats(self) -> Stats:
         st = self.core.stats()
-        return Stats(st.process, st.dropped, st.figures | {"bad_images": self.bad_images})
+        return Stats(st.process, dict(self.drops.counts), st.figures | {"bad_images": self.bad_images})
 
     def run(self, stop: Stop) -> None:
         cfg = self.cfg
@@ -164,11 +168,15 @@ class TrackerNode:
                                           if lockstep else zenoh.CongestionControl.DROP)
                 stats_key = keys.stats_key(keys.ROLE_TRACKER, 0)
                 stats_q = s.declare_queryable(stats_key, lambda q: q.reply(stats_key, self.stats().encode()))
+                images = Inbox()
+                if cap is None:  # subscribed before the token: the world sends step 0 once it sees the token
+                    images.subscribe(s, keys.CAMERA, CameraImage.KIND)
+                    images.subscribe(s, keys.END, RunEnd.KIND)
                 token = s.liveliness().declare_token(keys.alive_key(keys.ROLE_TRACKER, 0))
                 try:
                     if cap is None:
                         log.info("tracker reading the world's rendered images (lockstep)")
-                        self._lockstep(stop, s, out, lambda f: pub.put(f.encode()))
+                        self._lockstep(stop, images, out, lambda f: pub.put(f.encode()))
                     else:
                         log.info("tracker reading %s (%s, %.1f fps)", cfg.camera, "file" if is_file else "live", fps)
                         self._loop(stop, cap, is_file, fps, out, lambda f: pub.put(f.encode()),
@@ -186,13 +194,9 @@ class TrackerNode:
         log.info("tracker done: %d frames, robots seen %.1f %%, %.1f ms a frame", self.core.frames,
                  100 * st["seen_fraction"], st["ms_per_frame"])
 
-    def _lockstep(self, stop: Stop, s: zenoh.Session, out: _Outputs, publish: Any) -> None:
+    def _lockstep(self, stop: Stop, inbox: Inbox, out: _Outputs, publish: Any) -> None:
         """The lockstep image source: the world's rendered image of step k in, frame k out,
         until the world announces the end. Bad images are counted, never fatal."""
-        inbox = Inbox()
-        inbox.subscribe(s, keys.CAMERA, CameraImage.KIND)
-        inbox.subscribe(s, keys.END, RunEnd.KIND)
-        drops = Drops()
         while not stop:
             item = inbox.get(0.1)
             if item is None:
@@ -200,7 +204,7 @@ class TrackerNode:
             key, payload, kind = item
             if kind == RunEnd.KIND:
                 return
-            msg = drops.decode(key, payload, CameraImage.decode, None)
+            msg = self.drops.decode(key, payload, CameraImage.decode, None)
             if msg is None:
                 self.bad_images += 1
                 continue
