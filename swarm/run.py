@@ -47,6 +47,8 @@ class RunFailed(RuntimeError):
 
 def run(cfg: RunConfig) -> dict[str, Any]:
     sc = load_scenario(cfg.scenario, cfg.seed, cfg.clock)  # fail here, before any process starts
+    if cfg.camera and not cfg.hil:
+        raise ConfigError("--camera runs with --hil (the world renders images only in hardware-in-the-loop runs)")
     if cfg.in_process:
         return _run_in_process(cfg, sc)
     hil = _hil_args(cfg, sc)
@@ -107,8 +109,6 @@ def _check_free(port: int) -> None:
 
 
 def _hil_args(cfg: RunConfig, sc: Scenario) -> list[str]:
-    if cfg.camera and not cfg.hil:
-        raise ConfigError("--camera runs with --hil (the world renders images only in hardware-in-the-loop runs)")
     if not cfg.hil:
         return []
     if sc.clock != "lockstep":

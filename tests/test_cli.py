@@ -89,6 +89,14 @@ def test_run_with_set_overrides_records_the_scenario_it_ran(tmp_path: Path) -> N
     assert ran["robots"]["count"] == 3 and ran["time_limit"] == 4
 
 
+def test_camera_without_hil_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    from swarm.run import RunConfig, run
+
+    with pytest.raises(ConfigError, match="--camera runs with --hil"):
+        run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", in_process=True, camera=True))
+    assert not (tmp_path / "out").exists()
+
+
 def test_scenario_check_validates_without_running(tmp_path: Path) -> None:
     ok = subprocess.run(swarm_cmd("scenario", "check", str(SCENARIOS / "paper-5-moving-target.toml")),
                         check=False, capture_output=True, text=True, timeout=60)
