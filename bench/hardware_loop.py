@@ -1,6 +1,9 @@
 """Hardware-in-the-loop benchmark: firmware latencies, and lockstep speed against plain lockstep.
 
-    .venv/bin/python bench/hardware_loop.py [--quick] [--sim-s 20]
+    .venv/bin/python -P bench/hardware_loop.py [--quick] [--sim-s 20]
+
+(-P: not bench/ first on the path, where bench/tracker.py would hide the tracker package that
+the --hil --camera row imports.)
 
 1. Latency inside the loop, SIMULATED time, from one firmware body read every 50 us:
    a command frame goes on the air -> the firmware's PWM duty changes (radio latency, air time,

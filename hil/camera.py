@@ -110,7 +110,7 @@ class Camera:
 
     def image(self, k: int, t: float, poses: tuple[Pose, ...]) -> CameraImage:
         t0 = time.perf_counter()
-        img = self.renderer.render([render.RobotTruth(p.robot, p.x, p.y, p.theta) for p in poses], self.rng)
+        img = self.renderer.render_robots([render.RobotTruth(p.robot, p.x, p.y, p.theta) for p in poses], self.rng)
         ok, buf = cv2.imencode(".jpg", img[:, :, 0], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         assert ok, "OpenCV could not encode a JPEG"
         self.render_s += time.perf_counter() - t0

@@ -162,40 +162,97 @@ class Renderer:
         self._pool: Floats | None = None
         if noise_pool:
             self._pool = rng.normal(0.0, noise, (h + POOL_PAD, w + POOL_PAD)).astype(np.float32)
+        self._background: Floats | None = None  # render_robots: the floor and fixed markers through the optics
         self._maps: tuple[Floats, Floats] | None = None
         if np.any(intr.dist):
             self._maps = cv2.initInverseRectificationMap(intr.matrix, intr.dist, np.eye(3), intr.matrix,
                                                          (w, h), cv2.CV_32FC1)
 
     def _put(self, canvas: Floats, marker_id: int, size: float, x: float, y: float,
-             heading: float, z: float, pad_cells: float, disc: bool) -> None:
+             heading: float, z: float, pad_cells: float, disc: bool) -> Floats:
+        """Paste one marker tile; returns its outer corners in ideal (undistorted) pixels."""
         tile, mask, scale = _marker_tile(self.arena.dictionary, marker_id, self._cell[size], pad_cells, disc)
         corners = g.marker_corners(x, y, size * scale, heading, z)
-        dst = cv2.perspectiveTransform(corners[:, :2].reshape(-1, 1, 2), _plane_homography(self.rig, z))
-        _paste(canvas, tile, mask, dst.reshape(4, 2))
+        dst = cv2.perspectiveTransform(corners[:, :2].reshape(-1, 1, 2), _plane_homography(self.rig, z)).reshape(4, 2)
+        _paste(canvas, tile, mask, dst)
+        return dst
 
-    def render(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+    def _robots(self, img: Floats, robots: list[RobotTruth]) -> list[Floats]:
         a = self.arena
-        img = self.base.copy()
         cells = dictionary(a.dictionary).markerSize + 2
         pad = (ROBOT_DIAMETER / a.robot_size - 1) * cells / 2  # the 7 cm robot top around the marker
-        for r in robots:
-            self._put(img, a.robot_markers[r.robot], a.robot_size, r.x, r.y, r.theta - a.heading_offset,
-                      a.robot_height, pad, disc=True)
+        return [self._put(img, a.robot_markers[r.robot], a.robot_size, r.x, r.y, r.theta - a.heading_offset,
+                          a.robot_height, pad, disc=True) for r in robots]
+
+    def render(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+        img = self.base.copy()
+        self._robots(img, robots)
         return self.finish(img, rng)
 
-    def finish(self, ideal: Floats, rng: np.random.Generator) -> Image:
+    def render_robots(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+        """The same image as `render`, but light, lens and blur run only around each robot, over
+        a background put through them once (the floor and fixed markers do not move): ~3x faster
+        at 1600x1200, for a lockstep run that renders every step."""
+        if self._background is None:
+            self._background = self._optics(self.base)
+        ideal = self.base.copy()
+        quads = self._robots(ideal, robots)
+        lit = ideal * self.light
+        img = self._background.copy()
+        h, w = img.shape
+        p = math.ceil(4 * self.blur) + 1  # the blur kernel's reach: pixels outside it are unchanged
+        for quad in quads:
+            x0, y0, x1, y1 = self._distorted_box(quad)
+            # The box padded by the kernel's reach, blurred, and only its unpadded middle kept.
+            bx0, by0, bx1, by1 = max(x0 - p, 0), max(y0 - p, 0), min(x1 + p, w), min(y1 + p, h)
+            x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            if self._maps is not None:
+                roi = cv2.remap(lit, self._maps[0][by0:by1, bx0:bx1], self._maps[1][by0:by1, bx0:bx1],
+                                cv2.INTER_LINEAR, borderValue=0.0)
+            else:
+                roi = lit[by0:by1, bx0:bx1]
+            if self.blur > 0:
+                roi = cv2.GaussianBlur(roi, (0, 0), self.blur)
+            img[y0:y1, x0:x1] = roi[y0 - by0:y1 - by0, x0 - bx0:x1 - bx0]
+        return self._sensor(img, rng)
+
+    def _distorted_box(self, quad: Floats) -> tuple[int, int, int, int]:
+        """Where an ideal-pixel quad lands in the distorted image: a bounding box, with a margin."""
+        intr = self.rig.intrinsics
+        x0, y0 = quad.min(axis=0)
+        x1, y1 = quad.max(axis=0)
+        xs, ys = np.meshgrid(np.linspace(x0, x1, 3), np.linspace(y0, y1, 3))
+        pts = np.stack([xs.ravel(), ys.ravel()], axis=1)
+        if np.any(intr.dist):
+            k = intr.matrix
+            rays = np.column_stack([(pts[:, 0] - k[0, 2]) / k[0, 0], (pts[:, 1] - k[1, 2]) / k[1, 1],
+                                    np.ones(len(pts))])
+            pts, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), k, intr.dist)
+            pts = pts.reshape(-1, 2)
+        lo, hi = np.floor(pts.min(axis=0)).astype(int) - 3, np.ceil(pts.max(axis=0)).astype(int) + 3
+        return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
+
+    def _optics(self, ideal: Floats) -> Floats:
+        """Light, lens, blur: everything a frame goes through but the sensor noise."""
         img = ideal * self.light
         if self._maps is not None:
             img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderValue=0.0)
         if self.blur > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur)
+        return img
+
+    def finish(self, ideal: Floats, rng: np.random.Generator) -> Image:
+        return self._sensor(self._optics(ideal), rng)
+
+    def _sensor(self, img: Floats, rng: np.random.Generator) -> Image:
         if self._pool is not None:
             dy, dx = rng.integers(0, POOL_PAD, 2)
             img += self._pool[dy:dy + img.shape[0], dx:dx + img.shape[1]]
         else:
             img += rng.normal(0.0, self.noise, img.shape).astype(np.float32)
-        out = np.clip(img, 0, 255).astype(np.uint8)
+        out: Any = np.clip(img, 0, 255).astype(np.uint8)  # cv2 gives back its own loose array type
         if self.jpeg is not None:
             _, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg])
             out = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)

@@ -11,6 +11,7 @@ import numpy as np
 
 from agents.messages import CameraImage, Pose
 from hil.camera import Camera
+from tracker import render
 from tracker.calibrate import load_calibration
 from tracker.core import TrackerCore
 from world.scenario import load_scenario
@@ -68,3 +69,14 @@ def test_the_same_seed_renders_the_same_images(tmp_path: Path):
     assert (tmp_path / "a" / "camera.toml").read_bytes() == (tmp_path / "b" / "camera.toml").read_bytes()
     sc = replace(load_scenario(PAPER_1), seed=2)
     assert Camera(tmp_path / "c", sc).image(0, 0.0, _poses(0)).jpeg != CameraImage.decode(a[0]).jpeg
+
+
+def test_rendering_only_around_the_robots_gives_the_full_render(tmp_path: Path):
+    cam = Camera(tmp_path, load_scenario(PAPER_1))
+    quiet = render.Renderer(cam.arena, cam.rig, np.random.default_rng(1), noise=0.0)
+    truth = [render.RobotTruth(p.robot, p.x, p.y, p.theta) for p in _poses(3)]
+    truth[0] = render.RobotTruth(0, 1.0, 2.0, 0.3)  # half over the wall, where the lens bends most
+    full = quiet.render(truth, np.random.default_rng(2)).astype(int)
+    fast = quiet.render_robots(truth, np.random.default_rng(2)).astype(int)
+    assert np.abs(full - fast).max() <= 1  # float rounding only
+    assert np.abs(full - quiet.render([], np.random.default_rng(2)).astype(int)).max() > 100  # robots drawn
