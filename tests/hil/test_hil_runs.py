@@ -89,9 +89,10 @@ def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path, scenario: s
 def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
     """--hil --camera: the world renders every step, the real tracker process finds the robots in
     it and publishes the frames the agents steer by. It runs under paper-1's own time limit
-    (300 s simulated): the run ends at all reached, ~30 s simulated, ~750 rendered and tracked
-    frames (~60 s wall on an idle machine; docs/hil.md). A shorter limit could not show all
-    reached, which is what says the tracker's poses are good enough to steer by."""
+    (300 s simulated), since all reached is what says the tracker's poses are good enough to
+    steer by; the run ends there (56 s simulated with seed 1, ~1400 frames rendered and tracked,
+    ~2 min wall on the loaded 2-core machine, ~50 ms a frame; docs/hil.md). The suite's longest
+    test: the other HIL paper runs send no images."""
     s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", hil=True, hil_build=hil_build,
                       camera=True))
     assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
