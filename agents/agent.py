@@ -15,6 +15,7 @@ from agents.claims import ClaimRules, check_claim, consensus
 from agents.config import AgentConfig
 from agents.controllers import Controller, Observation, Range, make_controller
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
+from agents.sharing import Ready
 from agents.sight import SharedSight
 
 PENDING_MAX = 64  # claims held for a frame not yet seen
@@ -80,6 +81,21 @@ class AgentCore:
         if better:
             self.gbest[msg.target] = msg
             self.provisional.discard(msg.target)
+
+    def on_batch(self, ready: Ready) -> bool:
+        """A frame's claims from the others all at once (agents.sharing.Ready), taking
+        the best as `on_gbest` one by one would end on; False, and nothing taken, when
+        that shortcut might differ (a provisional or future claim, one the frames refuse)."""
+        if self.hears_all or self.provisional or ready.latest > self.newest:
+            return False
+        history, rules = self.history, self.rules
+        if not ready.valid((id(history), rules), lambda c: check_claim(c, history, rules) is None):
+            return False
+        for target in ready.targets:
+            best = ready.best(target, self.centres, self.robot)
+            if best is not None and self._better(best, self.gbest.get(target)):
+                self.gbest[target] = best
+        return True
 
     def adopt(self, claims: list[GBest]) -> None:
         """gBest fetched on joining: too old to check against frames we never saw,

@@ -14,6 +14,7 @@ from agents.bus import Stop
 from agents.config import AgentConfig
 from agents.node import AgentNode
 from agents.runtime import Drops, Node
+from agents.sharing import ClaimBatch
 from agents.zrunner import ZenohRunner
 
 
@@ -37,9 +38,21 @@ def hosted(cfgs: list[AgentConfig], stay: bool = False) -> list[AgentNode]:
     if not cfgs:
         raise ValueError("no robots to host")
     sight = shared_sight(cfgs[0])  # one frame view and pose history for every hosted agent
-    first = AgentNode(cfgs[0], stay, sight=sight)
+    batch = ClaimBatch(cfgs[0].limits.robots) if shares_claims(cfgs) else None
+    first = AgentNode(cfgs[0], stay, sight=sight, batch=batch, members=len(cfgs) if batch else 0)
     shared: Drops = first.drops
-    return [first, *(AgentNode(c, stay, shared, sight) for c in cfgs[1:])]
+    return [first, *(AgentNode(c, stay, shared, sight, batch) for c in cfgs[1:])]
+
+
+def shares_claims(cfgs: list[AgentConfig]) -> bool:
+    """Whether one claim inbox can serve them all: every edge would pass every claim
+    (the global topology, no loss, delay or jitter) and they judge claims alike."""
+    first = cfgs[0]
+    s = first.sharing
+    if s.topology != "global" or s.loss > 0 or s.delay > 0 or s.jitter > 0:
+        return False
+    return all(c.sharing == s and c.limits == first.limits and c.controller.sample_time
+               == first.controller.sample_time for c in cfgs)
 
 
 def main(cfgs: list[AgentConfig], stay: bool = False) -> int:

@@ -20,7 +20,7 @@ from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
 from agents.messages import BadMessage, Frame, GBest, Limits, RunEnd, SensorReport, Stats
 from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
-from agents.sharing import Edge
+from agents.sharing import ClaimBatch, Edge
 from agents.sight import SharedSight
 
 log = logging.getLogger(__name__)
@@ -63,13 +63,17 @@ def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBes
 
 class AgentNode(NodeBase):
     def __init__(self, cfg: AgentConfig, stay: bool = False, shared: Drops | None = None,
-                 sight: SharedSight | None = None) -> None:
+                 sight: SharedSight | None = None, batch: ClaimBatch | None = None,
+                 members: int = 0) -> None:
         """`shared`: a host's one Drops, reported by its first agent (so sums stay true);
-        `sight`: the frame view a host's agents share (agents/sight.py)."""
+        `sight`: the frame view a host's agents share (agents/sight.py); `batch`: their one
+        claim inbox, filled by the agent given `members` (how many agents share it), the
+        only one of them that subscribes to claims."""
         self.cfg = cfg
         self.robot = cfg.robot
         self.core = AgentCore(cfg, sight=sight)
-        self.edge = Edge(cfg.sharing, cfg.robot, cfg.limits.robots, cfg.seed)  # topology and faults
+        self.edge = Edge(cfg.sharing, cfg.robot, cfg.limits.robots, cfg.seed, batch)  # topology and faults
+        self.members = members
         self.drops = shared if shared is not None else Drops()
         self.report_drops = shared is None
         self.name = f"{keys.ROLE_AGENT}/{cfg.robot}"
@@ -87,8 +91,11 @@ class AgentNode(NodeBase):
 
     # --- the node interface -------------------------------------------------------
     def routes(self) -> dict[str, Handler]:
-        return {keys.FRAME: self._frame, keys.sensors_key(self.robot): self._sensors,
-                keys.GBEST_ALL: self._gbest, keys.END: self._end}
+        routes: dict[str, Handler] = {keys.FRAME: self._frame, keys.sensors_key(self.robot): self._sensors,
+                                      keys.END: self._end}
+        if self.edge.batch is None or self.members:
+            routes[keys.GBEST_ALL] = self._gbest
+        return routes
 
     def watches(self) -> list[str]:
         return [keys.ALIVE_AGENTS]
@@ -164,10 +171,15 @@ class AgentNode(NodeBase):
             self.drops.add(key, "frame does not advance on the last one (a replay?)")
             return []
         if frame.epoch != self.last[0] and self.last[0] >= 0:
-            self.edge.new_epoch()  # the pose source restarted: its steps count afresh
+            self.edge.new_epoch(frame.epoch)  # the pose source restarted: its steps count afresh
         self.last = (frame.epoch, frame.seq, frame.stamp)
-        for claim in self.edge.deliver(frame):
-            self._take(claim)
+        ready = self.edge.deliver_batch(frame)
+        if ready is None:
+            for claim in self.edge.deliver(frame):
+                self._take(claim)
+        elif not self.core.on_batch(ready):
+            for claim in ready.others(self.robot):
+                self._take(claim)
         out = self.core.on_frame(frame)
         puts: list[Output] = []
         if out.claim is not None:
@@ -187,7 +199,12 @@ class AgentNode(NodeBase):
 
     def _gbest(self, key: str, payload: bytes, now: float) -> list[Output]:
         msg = decode_claim(self.drops, key, payload, self.cfg.limits)
-        if msg is not None:
+        if msg is None:
+            for _ in range(self.members - 1):  # each sharing agent would have counted it
+                decode_claim(self.drops, key, payload, self.cfg.limits)
+        elif self.edge.batch is not None:
+            self.edge.batch.hear(msg)
+        else:
             self.edge.hear(msg)
         return []
 
@@ -213,7 +230,7 @@ class AgentNode(NodeBase):
         figures = {"steps": core.steps, "stale_frames": core.stale_frames, "replayed_frames": self.replayed,
                    "generation": self.generation, "gbest_at_join": self.gbest_at_join,
                    "peers_alive": len(self.peers), "peers_lost": self.peers_lost,
-                   "claims_rejected": core.claims_rejected, **self.edge.counts.figures()}
+                   "claims_rejected": core.claims_rejected, **self.edge.figures()}
         return Stats(self.name, dict(self.drops.counts) if self.report_drops else {},
                      {k: float(v) for k, v in figures.items()})
 

@@ -14,6 +14,8 @@ and acting on arrival order would make lockstep runs irreproducible. Time is the
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,6 +84,7 @@ class Edge:
     robot: int
     robots: int
     seed: int
+    batch: ClaimBatch | None = None  # the process's one inbox (agents.host), else our own `arrived`
     counts: EdgeCounts = field(default_factory=EdgeCounts)
     arrived: list[GBest] = field(default_factory=list)  # not yet through the link
     held: list[tuple[float, GBest]] = field(default_factory=list)  # (release time, claim), delayed
@@ -94,6 +97,12 @@ class Edge:
     def faulty(self) -> bool:
         return self.cfg.loss > 0 or self.cfg.delay > 0 or self.cfg.jitter > 0
 
+    def figures(self) -> dict[str, float]:
+        out = self.counts.figures()
+        if self.batch is not None:  # what the shared inbox refused, we would have
+            out["gbest_refused"] += self.batch.refused_total - self.batch.refused[self.robot]
+        return out
+
     def hear(self, claim: GBest) -> None:
         # Our own claim is already in the agent: no link is involved.
         if claim.robot == self.robot:
@@ -103,20 +112,38 @@ class Edge:
             return
         self.arrived.append(claim)
 
-    def new_epoch(self) -> None:
+    def new_epoch(self, epoch: int) -> None:
         """The pose source restarted: steps start again, so nothing held stays valid."""
         self.arrived, self.held, self.seq = [], [], -1
+        if self.batch is not None:
+            self.batch.new_epoch(epoch)
+
+    def deliver_batch(self, frame: Frame) -> Ready | None:
+        """The process's batch for `frame` whole, counted as `deliver` would count it,
+        when `deliver` would hand over exactly its claims from others in its order;
+        else None (and nothing done: call `deliver`)."""
+        if self.batch is None or self.held:
+            return None
+        ready = self.batch.take(frame)
+        if ready.late:
+            return None
+        self.seq = frame.seq
+        n = len(ready.claims) - len(ready.own.get(self.robot, ()))
+        self.counts.heard += n
+        self.counts.delivered += n
+        self.counts.delay_sum = ready.delay_sum(self.counts.delay_sum, self.robot)
+        return ready
 
     def deliver(self, frame: Frame) -> list[GBest]:
         """Claims the agent gets before it handles `frame`, in a fixed order."""
         cfg = self.cfg
         self.seq = frame.seq
-        ready = [c for c in self.arrived if c.step < frame.seq]
-        if len(ready) < len(self.arrived):
-            self.arrived = [c for c in self.arrived if c.step >= frame.seq]
+        if self.batch is not None:
+            ready = self.batch.take(frame).others(self.robot)
         else:
-            self.arrived = []
-        for c in sorted(ready, key=lambda c: (c.step, c.stamp, c.robot, c.target)):
+            ready = sorted((c for c in self.arrived if c.step < frame.seq), key=claim_order)
+            self.arrived = [c for c in self.arrived if c.step >= frame.seq]
+        for c in ready:
             self.counts.heard += 1
             if not hears(cfg, self.robots, self.robot, c.robot, frame):
                 self.counts.out_of_range += 1
@@ -138,3 +165,103 @@ class Edge:
             self.counts.delivered += 1
             self.counts.delay_sum += frame.stamp - c.stamp
         return [c for _, c in due]
+
+
+def claim_order(c: GBest) -> tuple[float, float, int, int]:
+    return (c.step, c.stamp, c.robot, c.target)
+
+
+class Ready:
+    """One frame's claims for every agent of a process, in `Edge.deliver`'s order,
+    with what lets each agent take the best of them without reading them all."""
+
+    def __init__(self, frame: Frame, claims: list[GBest]) -> None:
+        self.claims = claims
+        self.delays = np.array([frame.stamp - c.stamp for c in claims], dtype=float)
+        self.own: dict[int, list[int]] = {}
+        for i, c in enumerate(claims):
+            self.own.setdefault(c.robot, []).append(i)
+        # A claim stamped after the frame would be held, not delivered now.
+        self.late = any(c.stamp > frame.stamp + 1e-9 for c in claims)
+        self.latest = max((c.stamp for c in claims), default=-np.inf)
+        self.targets = sorted({c.target for c in claims})
+        self._valid: dict[object, bool] = {}
+        self._ranked: dict[tuple[int, tuple[tuple[int, tuple[float, float]], ...]], list[int]] = {}
+
+    def others(self, robot: int) -> list[GBest]:
+        if robot not in self.own:
+            return list(self.claims)
+        return [c for c in self.claims if c.robot != robot]
+
+    def delay_sum(self, start: float, robot: int) -> float:
+        """`start` plus the others' delays added one by one, as `deliver` adds them
+        (add.accumulate is a sequential fold, so the sum is the same to the bit)."""
+        mine = self.own.get(robot)
+        d = np.delete(self.delays, mine) if mine else self.delays
+        return float(np.add.accumulate(np.concatenate(([start], d)))[-1]) if d.size else start
+
+    def valid(self, key: object, check: Callable[[GBest], bool]) -> bool:
+        """Whether `check` passes every claim (once per key: the verdicts are the process's)."""
+        if key not in self._valid:
+            self._valid[key] = all(check(c) for c in self.claims)
+        return self._valid[key]
+
+    def best(self, target: int, centres: dict[int, tuple[float, float]], robot: int) -> GBest | None:
+        """The claim for `target` from a robot other than `robot` that taking them one by
+        one in order ends on: the least by `AgentCore._better`'s measure, the first of equals."""
+        key = (target, tuple(sorted(centres.items())))
+        ranked = self._ranked.get(key)
+        if ranked is None:
+            centre = centres.get(target)
+            rows = [i for i, c in enumerate(self.claims) if c.target == target]
+            if centre is None:
+                ranked = sorted(rows, key=lambda i: (self.claims[i].fitness, self.claims[i].robot, i))
+            else:
+                ranked = sorted(rows, key=lambda i: (laws.distance((self.claims[i].x, self.claims[i].y), centre),
+                                                     self.claims[i].robot, i))
+            self._ranked[key] = ranked
+        for i in ranked:
+            if self.claims[i].robot != robot:
+                return self.claims[i]
+        return None
+
+
+class ClaimBatch:
+    """The gBest claims every agent of one process hears, held once.
+
+    At the first step every agent claims, and with an inbox per agent every agent
+    held and sorted every claim: n^2 work and memory (1.15 CPU-s at 1000 robots,
+    103 at 5000). One inbox per process, sorted once per frame, serves every
+    hosted agent. Only for the global topology without faults, where every agent's
+    edge passes the same claims (agents.host decides).
+    """
+
+    def __init__(self, robots: int) -> None:
+        self.robots = robots
+        self.arrived: list[GBest] = []
+        self.seq = -1
+        self.epoch: int | None = None
+        self.refused: Counter[int] = Counter()  # per claiming robot: its own claims no edge counts
+        self.refused_total = 0
+        self._at: tuple[int, int] | None = None
+        self._ready: Ready | None = None
+
+    def hear(self, claim: GBest) -> None:
+        if claim.step > self.seq + AHEAD_MAX or len(self.arrived) >= HELD_MAX:
+            self.refused[claim.robot] += 1
+            self.refused_total += 1
+            return
+        self.arrived.append(claim)
+
+    def new_epoch(self, epoch: int) -> None:
+        if epoch != self.epoch:
+            self.epoch, self.arrived, self.seq, self._at = epoch, [], -1, None
+
+    def take(self, frame: Frame) -> Ready:
+        """The claims of steps before `frame`, once per frame however many agents ask."""
+        if self._ready is None or self._at != (frame.epoch, frame.seq):
+            self._at, self.epoch, self.seq = (frame.epoch, frame.seq), frame.epoch, frame.seq
+            ready = sorted((c for c in self.arrived if c.step < frame.seq), key=claim_order)
+            self.arrived = [c for c in self.arrived if c.step >= frame.seq]
+            self._ready = Ready(frame, ready)
+        return self._ready
