@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from agents import keys
 from agents.config import ConfigError, SharingConfig
 from agents.host import parse_ids
 from agents.messages import Frame, GBest, Pose
@@ -133,3 +136,35 @@ def test_parse_ids():
     for bad in ("", "3-1", "a", "1-"):
         with pytest.raises(ValueError):
             parse_ids(bad)
+
+
+def _swarm_run(sc):
+    """Trail, summary and every agent's figures and gBest of an in-process run."""
+    from agents.membus import MemoryBus
+    from world.local import swarm_nodes
+
+    world, agents = swarm_nodes(sc)
+    MemoryBus([*agents, world]).run()
+    figures = [(a.stats().figures, a.stats().dropped, sorted(a.core.gbest.items())) for a in agents]
+    return np.array(world.arena.trail), world.summary, figures, agents
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "scenarios").glob("paper-*.toml")))
+def test_one_claim_inbox_per_process_changes_nothing(monkeypatch, name):
+    """The process's one sorted claim batch, each agent taking the best of the others'
+    claims, gives what every agent hearing and taking every claim gave: same trails,
+    summary, gBest and stats figures (gbest_* sums included, to the bit)."""
+    import agents.host
+    from world.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / name), time_limit=20.0)
+    trail, summary, figures, agents_ = _swarm_run(sc)
+    assert agents_[0].edge.batch is not None and all(a.edge.batch is agents_[0].edge.batch for a in agents_)
+    assert keys.GBEST_ALL in agents_[0].routes() and keys.GBEST_ALL not in agents_[1].routes()
+    monkeypatch.setattr(agents.host, "shares_claims", lambda cfgs: False)
+    trail2, summary2, figures2, agents2 = _swarm_run(sc)
+    assert agents2[0].edge.batch is None
+    assert np.array_equal(trail, trail2)
+    assert summary == summary2
+    assert figures == figures2
+    assert sum(f["gbest_delivered"] for f, _, _ in figures) > 0, "claims must have flowed"
