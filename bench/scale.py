@@ -1,6 +1,7 @@
 """Scale benchmark: 6 to 10000 robots, each figure a ratio to the numpy reference.
 
     .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000] [--split]
+    .venv/bin/python bench/scale.py --flood shared|per-agent --sizes 1000,5000
 
 Per size, in this run: the reference (bench/reference.py at the same n, steps
 per CPU-second for in-process figures, per wall second for Zenoh ones); the
@@ -122,6 +123,42 @@ def split(n: int, steps: int = 10) -> dict[str, float]:
     return {k: round(v, 2) for k, v in tot.items()}
 
 
+def flood(n: int, shared: bool) -> dict[str, float]:
+    """CPU s of the first claims as the hosted agent nodes handle them: every claim of
+    step 0 fanned out to each node subscribed to claims, then frame 1 (its
+    controller steps included, the same with and without the shared inbox)."""
+    import agents.host
+
+    sc = load_scenario(HERE / "scenarios" / f"swarm-{n}.toml")
+    arena = make_arena(sc)
+    cfgs = [AgentConfig(i, sc.seed, sc.limits, sc.controller, sharing=sc.sharing) for i in range(n)]
+    keep = agents.host.shares_claims
+    if not shared:
+        agents.host.shares_claims = lambda cfgs: False
+    try:
+        nodes = agents.host.hosted(cfgs)
+    finally:
+        agents.host.shares_claims = keep
+    subscribed = [n.routes()[keys.GBEST_ALL] for n in nodes if keys.GBEST_ALL in n.routes()]
+    out = dict.fromkeys(("hear_s", "frame1_s"), 0.0)
+    for k in range(2):
+        payload = Frame(arena.k, arena.t, arena.poses(), arena.target_messages()).encode()
+        t0 = time.process_time()
+        puts = [p for node in nodes for p in node.routes()[keys.FRAME](keys.FRAME, payload, arena.t)]
+        t1 = time.process_time()
+        claims = [p for p in puts if getattr(p, "key", "").startswith(keys.GBEST_ALL[:-1])]
+        for p in claims:
+            for h in subscribed:
+                h(p.key, p.payload, arena.t)
+        t2 = time.process_time()
+        if k == 0:
+            out["hear_s"], out["claims"] = round(t2 - t1, 3), len(claims)
+        else:
+            out["frame1_s"] = round(t1 - t0, 3)
+        arena.step({nd.robot: (0.0, 0.0) for nd in nodes})
+    return out
+
+
 def zenoh(n: int, d: Path) -> dict[str, Any]:
     s = run(RunConfig(scenario(n, SIM_S[n], d, "lockstep"), d / f"z{n}", per_process=PER_PROCESS[n]))
     r: dict[str, Any] = {"zenoh_steps_per_s": round(s["steps"] / s["wall_time_s"], 1)}
@@ -143,9 +180,14 @@ def main() -> None:
     p.add_argument("--zenoh-max", type=int, default=1000, help="largest size also run over Zenoh")
     p.add_argument("--local", type=int, help=argparse.SUPPRESS)  # the child's job
     p.add_argument("--split", action="store_true", help="only where a step's CPU goes, per size")
+    p.add_argument("--flood", choices=("shared", "per-agent"), help="only the first claims' cost, per size")
     a = p.parse_args()
     if a.local:
         print(json.dumps(local(a.local)))
+        return
+    if a.flood:
+        for n in [int(x) for x in a.sizes.split(",")]:
+            print(json.dumps({"robots": n, "inbox": a.flood, **flood(n, a.flood == "shared")}), flush=True)
         return
     if a.split:
         for n in [int(x) for x in a.sizes.split(",")]:
