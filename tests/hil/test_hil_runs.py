@@ -90,11 +90,11 @@ def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
     """--hil --camera: the world renders every step, the real tracker process finds the robots in
     it and publishes the frames the agents steer by. It runs under paper-1's own time limit
     (300 s simulated), since all reached is what says the tracker's poses are good enough to
-    steer by; the run ends there (56 s simulated with seed 1, ~1400 frames rendered and tracked,
-    ~2 min wall on the loaded 2-core machine, ~50 ms a frame; docs/hil.md). The suite's longest
-    test: the other HIL paper runs send no images."""
-    s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", hil=True, hil_build=hil_build,
-                      camera=True))
+    steer by; the run ends there. Seed 10 ends at 31 s simulated (~780 frames rendered and
+    tracked, ~50 ms a frame; seed 1 takes 56 s and would make this, the suite's longest test,
+    twice as long for the same checks; docs/hil.md)."""
+    s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", seed=10, hil=True,
+                      hil_build=hil_build, camera=True))
     assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
     assert s["collisions"]["robot_obstacle"] == 0 and s["collisions"]["robot_robot"] == 0
     tr = s["tracker"]
