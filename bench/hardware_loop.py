@@ -34,9 +34,9 @@ from gateway import payload as pl
 from hil import robotsim as rs
 from hil.bodies import FirmwareBodies
 from hil.radio import Radio, RadioConfig
-from hil.record import percentiles
 from hil.xbee import from_robot, to_robot
 from swarm.run import RunConfig, run
+from world.record import percentiles
 
 HERE = Path(__file__).resolve().parent
 FINE = 50e-6  # s between motor reads in the latency measurement

@@ -5,11 +5,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import numpy as np
-
 from gateway import payload as pl
 from hil.bodies import BodyLog, FirmwareBodies
 from hil.config import Dropout, HilConfig, Stall
+from world.record import percentiles
 
 
 def hil(cfg: HilConfig, bodies: FirmwareBodies, status: list[pl.Status | None], radio: dict[str, float],
@@ -55,12 +54,3 @@ def stall(st: Stall, log: BodyLog) -> dict[str, Any]:
     back = next((t for t, still in log.stills if not still and stop is not None and t > stop), None)
     return {"robot": st.robot, "at_s": st.at, "stopped_after_s": None if stop is None else round(stop - st.at, 4),
             "moving_again_after_s": None if back is None else round(back - st.at, 4)}
-
-
-def percentiles(xs: list[float]) -> dict[str, float] | None:
-    """ms figures of a list of seconds."""
-    if not xs:
-        return None
-    a = np.array(xs) * 1000.0
-    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
-            "max": round(float(a.max()), 3), "n": len(xs)}
