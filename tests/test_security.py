@@ -99,8 +99,8 @@ def test_stats_are_filed_under_the_key_the_router_let_them_answer_on(fleet, tmp_
     with session_for(as_user(endpoint, creds, "robot1")) as r1:
         key = keys.stats_key(keys.ROLE_AGENT, 1)
         _q = r1.declare_queryable(key, lambda q: q.reply(key, lie))
-        time.sleep(0.1)  # the queryable's declaration travels to the router
-        bus = survey(state, listen=0.5)
+        # Until the queryable's declaration has reached the router and it answers.
+        bus = wait_for(lambda: (b := survey(state, listen=0.5))["stats"] and b, 10.0, "robot1's stats reply")
         _q.undeclare()
     assert set(bus["stats"]) == {"agent/1"}, bus["stats"]
     assert bus["stats"]["agent/1"]["claims_rejected"] == 99.0
