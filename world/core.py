@@ -19,12 +19,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents import keys
-from agents.const import LOSS_CONFIRM, READY_TIMEOUT, REJOIN_WAIT, ROUTER_OUTAGE_WAIT
+from agents.const import LOSS_CONFIRM, READY_TIMEOUT, ROUTER_OUTAGE_WAIT
 from agents.messages import Frame, RunEnd, SensorReport, Stats, WheelCommand
-from agents.runtime import NEVER, Alive, Drops, Get, Handler, Link, NodeBase, Output, Put, Token
+from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
 from world.record import run_summary
 from world.scenario import Scenario
 from world.sim import Arena, make_arena
+from world.survive import Survival
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +41,7 @@ class WorldOptions:
     epoch: int = 1  # this run of the world (its start time in ns over Zenoh): frames carry it
 
 
-class WorldNode(NodeBase):
+class WorldNode(Survival, NodeBase):
     def __init__(self, sc: Scenario, opts: WorldOptions = WorldOptions(),
                  on_step: Callable[[WorldNode, dict[int, tuple[float, float]]], None] | None = None,
                  progress: Callable[[WorldNode, bool], None] | None = None, arena: Arena | None = None) -> None:
@@ -110,33 +111,13 @@ class WorldNode(NodeBase):
         except ValueError:
             self.drops.add(event.key, "malformed liveliness key")
             return []
-        if event.alive:
-            self.alive.add(robot)
-            self.ever_alive.add(robot)
-            self.unheard.discard(robot)
-            self.suspects.pop(robot, None)
-        elif robot in self.alive and not self.linked:
-            self.alive.discard(robot)
-            self.waiting.discard(robot)  # a lost agent is not waited for
-            self.unheard.add(robot)
-        elif robot in self.alive:
-            # Its robot stops now; whether the agent died or the router did is known
-            # only once the link's fate has reached us too (see _confirm_losses).
-            self.alive.discard(robot)
-            self.waiting.discard(robot)
-            self.suspects[robot] = now
+        self._token_change(robot, event.alive, now)
         if self.phase == "ready":
             return self._maybe_begin(now)
         if self.phase == "rejoin" and not self.unheard:
             return self._rejoined(now)
         if self.phase == "running" and self.sc.clock == "lockstep" and self._all_answered():
             return self._advance(now)
-        return []
-
-    def on_link(self, event: Link, now: float) -> list[Output]:
-        self.linked = event.up
-        if event.up and self.phase == "held":
-            return self._router_back(now)
         return []
 
     def tick(self, now: float) -> list[Output]:
@@ -234,6 +215,10 @@ class WorldNode(NodeBase):
         k = self.arena.k
         cmds = {i: (c.left, c.right) for i, (c, _) in self.latest.items() if c.seq == k and i in self.alive}
         self._step(cmds)
+        return self._stepped(now)
+
+    def _stepped(self, now: float) -> list[Output]:
+        """Lockstep, after a step: a world whose bodies answer over a radio waits for them here."""
         return self._next(now)
 
     def _realtime_tick(self, now: float) -> list[Output]:
@@ -266,9 +251,8 @@ class WorldNode(NodeBase):
             self.phase, self.down_at, self.deadline = "held", now, now + ROUTER_OUTAGE_WAIT
             log.warning("router lost at t=%.2f s; holding the run", self.arena.t)
             return []
-        a, k = self.arena, self.arena.k
-        puts: list[Output] = [Put(keys.sensors_key(i), self._report(i).encode()) for i in range(a.n)]
-        puts.append(Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode()))
+        k = self.arena.k
+        puts = self._step_puts(k)
         self.sent_at = {k: now}  # only this step's answers count towards latency
         self.waiting = {i for i in self.alive if not self._answered(i, k)}
         if self.sc.clock == "lockstep":
@@ -276,6 +260,12 @@ class WorldNode(NodeBase):
         else:
             self.deadline = (now if tick is None else tick) + self.sc.step
         return puts
+
+    def _step_puts(self, k: int) -> list[Output]:
+        """What step k puts: the radios' sensor reports, then the camera's frame."""
+        a = self.arena
+        puts: list[Output] = [Put(keys.sensors_key(i), self._report(i).encode()) for i in range(a.n)]
+        return [*puts, Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
 
     def _report(self, i: int) -> SensorReport:
         # The reflex runs only on a fresh command (agents/messages.py), as in the body.
@@ -302,36 +292,6 @@ class WorldNode(NodeBase):
         if self.progress is not None:
             self.progress(self, True)
         return [Get(keys.STATS_ALL, STATS_GATHER)]
-
-    # --- surviving faults ---------------------------------------------------------
-    def _confirm_losses(self, now: float, final: bool = False) -> None:
-        """A token that vanished while the link still looked up is a lost agent once
-        LOSS_CONFIRM has passed with the link up; if the link went meanwhile, it was
-        the router dying (every token vanishes then) and the agent may come back."""
-        for robot, at in list(self.suspects.items()):
-            if not self.linked:
-                self.unheard.add(robot)
-            elif final or now - at >= LOSS_CONFIRM:
-                self.lost.append(robot)
-                log.warning("agent %d lost at t=%.2f s; its robot stops", robot, self.arena.t)
-            else:
-                continue
-            del self.suspects[robot]
-
-    def _router_back(self, now: float) -> list[Output]:
-        self.phase, self.back_at, self.deadline = "rejoin", now, now + REJOIN_WAIT
-        return self._rejoined(now) if not self.unheard else []
-
-    def _rejoined(self, now: float) -> list[Output]:
-        for robot in sorted(self.unheard):
-            self.lost.append(robot)
-            log.warning("agent %d did not come back after the router did; its robot stops", robot)
-        self.unheard.clear()
-        self.outages.append({"at_s": round(self.arena.t, 3), "router_down_s": round(self.back_at - self.down_at, 3),
-                             "rejoined_s": round(now - self.down_at, 3)})
-        log.info("router back after %.2f s, agents after %.2f s", self.back_at - self.down_at, now - self.down_at)
-        self.phase = "running"
-        return self._next(now)
 
     # --- the record ---------------------------------------------------------------
     def stats(self) -> Stats:

@@ -23,8 +23,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Rectangle
 
 from agents.const import ROBOT_RADIUS
+from world.layout import MovingTarget
 from world.scenario import Scenario
-from world.sim import Arena, MovingTarget
+from world.sim import Arena
 
 IDS_UP_TO = 30  # robots labelled with their id; beyond this the labels hide the paths
 

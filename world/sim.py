@@ -1,15 +1,15 @@
-"""The simulated arena: bodies, sensors, the reflex, moving targets and metrics.
+"""The simulated arena: bodies, sensors, the reflex, contacts and metrics.
 
 Pure computation over numpy arrays, no I/O: the world node feeds commands in
 and publishes what comes out. One `step` integrates every body over H with
 Eq. (1); a robot whose sensors fire runs Table 1 instead of its command, as
-the firmware does.
+the firmware does. Starts and moving targets: world/layout.py.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -19,7 +19,10 @@ from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HAL
 from agents.grid import near_pairs
 from agents.messages import Pose, Target
 from world import bound
-from world.scenario import Rect, Scenario, TargetSpec
+from world.layout import MovingTarget, start_positions
+from world.scenario import Scenario
+
+__all__ = ["Arena", "Bodies", "Collisions", "MovingTarget", "make_arena"]
 
 RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 # Above this many robots, robot-robot sensing and contacts look only at pairs a cell
@@ -27,81 +30,6 @@ RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 # Both compute each pair's figures with the same operations, so results are identical.
 GRID_ABOVE = 64
 SENSOR_WEIGHTS = const.SENSOR_BITS  # left, front, right, as in SENSOR_ANGLES
-
-
-def start_positions(sc: Scenario, rng: np.random.Generator) -> np.ndarray:
-    """Random, non-overlapping starts in the home region: rows of x, y, theta."""
-    h = sc.home
-    lo = (h.x0 + ROBOT_RADIUS, h.y0 + ROBOT_RADIUS)
-    hi = (h.x1 - ROBOT_RADIUS, h.y1 - ROBOT_RADIUS)
-    out: list[tuple[float, float, float]] = []
-    # Placed robots binned in cells of min_spacing: only the 3 x 3 cells round a draw can
-    # hold one too close, so placing n robots costs O(n), with the same draws and tests.
-    cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
-    gap = sc.min_spacing
-    for _ in range(200_000 + 20 * sc.robots):
-        if len(out) == sc.robots:
-            break
-        x, y = rng.uniform(lo[0], hi[0]), rng.uniform(lo[1], hi[1])
-        cx, cy = math.floor(x / gap), math.floor(y / gap)
-        near = (q for ox in (-1, 0, 1) for oy in (-1, 0, 1) for q in cells.get((cx + ox, cy + oy), ()))
-        if all(math.hypot(x - a, y - b) >= gap for a, b in near) and not any(
-                _disc_hits_rect(x, y, ROBOT_RADIUS + 1.0, r) for r in sc.obstacles):
-            out.append((x, y, rng.uniform(-math.pi, math.pi)))
-            cells.setdefault((cx, cy), []).append((x, y))
-    if len(out) < sc.robots:
-        raise ValueError(f"{sc.source}: robots.home: cannot place {sc.robots} robots "
-                         f"{sc.min_spacing} cm apart in the home region")
-    return np.array(out)
-
-
-def _disc_hits_rect(x: float, y: float, r: float, rect: Rect) -> bool:
-    cx, cy = min(max(x, rect.x0), rect.x1), min(max(y, rect.y0), rect.y1)
-    return math.hypot(x - cx, y - cy) < r
-
-
-@dataclass
-class MovingTarget:
-    """A target area that starts moving when a robot comes near and follows its path once."""
-
-    spec: TargetSpec
-    x: float = 0.0
-    y: float = 0.0
-    started: float | None = None  # s
-    leg: int = 0
-    track: list[tuple[float, float]] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        self.x, self.y = self.spec.x, self.spec.y
-
-    @property
-    def moves(self) -> bool:
-        return bool(self.spec.path) and self.spec.speed > 0
-
-    @property
-    def moving(self) -> bool:
-        return self.started is not None and self.leg < len(self.spec.path)
-
-    def advance(self, robots_xy: np.ndarray, now: float, dt: float) -> None:
-        if not self.moves:
-            return
-        if self.started is None:
-            d = np.hypot(robots_xy[:, 0] - self.x, robots_xy[:, 1] - self.y)
-            if d.size and float(d.min()) < self.spec.trigger:
-                self.started = now
-            return
-        budget = self.spec.speed * dt
-        while budget > 0 and self.leg < len(self.spec.path):
-            gx, gy = self.spec.path[self.leg]
-            gap = math.hypot(gx - self.x, gy - self.y)
-            if gap <= budget:
-                self.x, self.y, budget = gx, gy, budget - gap
-                self.leg += 1
-            else:
-                self.x += (gx - self.x) * budget / gap
-                self.y += (gy - self.y) * budget / gap
-                budget = 0.0
-        self.track.append((self.x, self.y))
 
 
 @dataclass
