@@ -119,7 +119,10 @@ class Camera:
         return CameraImage(k, t, buf.tobytes())
 
     def score(self, k: int, frame: Frame | None) -> None:
-        truth = self.truth.pop(k, ())
+        """Score the tracker's frame for image k (None: it never came); once per image."""
+        if k not in self.truth:
+            return  # scored already (a late frame after the lockstep wait gave up), or not ours
+        truth = self.truth.pop(k)
         self.frames += 1
         self.expected += len(truth)
         if frame is None:
@@ -132,6 +135,11 @@ class Camera:
             self.seen += 1
             self.err_mm.append(10 * math.hypot(got.x - p.x, got.y - p.y))
             self.heading_deg.append(math.degrees(abs(g.wrap_angle(got.theta - p.theta))))
+
+    def flush(self) -> None:
+        """The images no frame came back for (real time: the tracker fell behind) count as missing."""
+        for k in sorted(self.truth):
+            self.score(k, None)
 
     def figures(self, tracker_stats: dict[str, float]) -> dict[str, Any]:
         def pct(v: list[float], q: float) -> float | None:

@@ -38,7 +38,7 @@ class WorldConfig:
     allow_missing: bool = False  # run on when expected agents never appeared
 
 
-class _Progress:
+class RunProgress:
     """A bar on a terminal, whole lines in a log file (swarm/progress.py)."""
 
     def __init__(self) -> None:
@@ -59,14 +59,14 @@ def build(cfg: WorldConfig) -> tuple[WorldNode, Checkpoint | None]:
     sc = cfg.scenario
     opts = WorldOptions(cfg.wait_agents, cfg.ready_timeout, cfg.allow_missing, epoch=time.time_ns())
     if cfg.checkpoint is None:
-        return WorldNode(sc, opts, progress=_Progress() if cfg.progress else None), None
+        return WorldNode(sc, opts, progress=RunProgress() if cfg.progress else None), None
     ck = Checkpoint(cfg.checkpoint, sc)
     state = ck.resume()
 
     def on_step(w: WorldNode, cmds: dict[int, tuple[float, float]]) -> None:
         ck.log(w.arena.k - 1, cmds, w.missed, w.lost, w.outages, w.resumed_at)
 
-    node = WorldNode(sc, opts, on_step, _Progress() if cfg.progress else None, state.arena)
+    node = WorldNode(sc, opts, on_step, RunProgress() if cfg.progress else None, state.arena)
     node.missed, node.lost, node.outages, node.resumed_at = state.missed, state.lost, state.outages, state.resumed_at
     return node, ck
 
