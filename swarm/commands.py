@@ -135,8 +135,8 @@ def world(a: argparse.Namespace) -> int:
         from hil import world as hil_world
         from hil.config import load_hil_config
 
-        if a.out is None or sc.clock != "lockstep":
-            raise ConfigError("--hil needs --out and runs in lockstep")
+        if a.out is None:
+            raise ConfigError("--hil needs --out")
         return hil_world.main(hil_world.HilWorldConfig(
             sc, zenoh_of(a), a.out, load_hil_config(a.hil_config, sc.robots), a.hil_build or a.out / "firmware",
             camera=a.camera))

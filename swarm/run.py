@@ -111,8 +111,6 @@ def _check_free(port: int) -> None:
 def _hil_args(cfg: RunConfig, sc: Scenario) -> list[str]:
     if not cfg.hil:
         return []
-    if sc.clock != "lockstep":
-        raise ConfigError(f"{cfg.scenario}: --hil runs in lockstep (clock = \"lockstep\" or --lockstep)")
     from hil.config import load_hil_config
 
     load_hil_config(cfg.hil_config, sc.robots)  # fail here, before any process starts

@@ -116,6 +116,22 @@ def test_hil_lockstep_is_reproducible(tmp_path: Path, hil_build: Path):
     firmware_clean(a)
 
 
+def test_hil_runs_on_the_wall_clock(tmp_path: Path, hil_build: Path):
+    """--hil --realtime: the world ticks every H of wall time, simavr and the radio model advance
+    one step a tick, the gateway forwards on its own cadence. Nothing here is timed: the figures
+    are counts, which do not depend on how late a tick came on a loaded machine."""
+    s = run(RunConfig(short(tmp_path, limit=2.0), tmp_path / "out", clock="realtime", hil=True,
+                      hil_build=hil_build))
+    h = s["hil"]
+    assert s["mode"] == "hil" and s["clock"] == "realtime" and s["steps"] == 50
+    assert sum(s["path_length_cm"]) > 5  # they drove on the commands that came over the radio
+    assert h["radio"]["lost"] == 0 and h["radio"]["delivered"] > 0 and h["gateway"]["reports"] > 0
+    for r in h["robots"]:
+        assert r["frames_rejected"] == 0 and r["watchdog_resets"] == 0, r
+        assert r["frames_in"] > 0
+    assert s["dropped_total"] == 0
+
+
 def test_packed_mode_runs_over_one_broadcast_a_step(tmp_path: Path, hil_build: Path):
     cfg = tmp_path / "hil.toml"
     cfg.write_text('[radio]\nmode = "packed"\n')
