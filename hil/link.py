@@ -51,6 +51,7 @@ class RadioBodies:
         self.status: list[pl.Status | None] = [None] * self.n
         self.count = {"superseded": 0, "garbage_bytes": 0, "garbage_frames": 0}
         self.garbage_due = sorted(cfg.garbage, key=lambda g: g.at)
+        self.air_times: list[float] = []  # s simulated, each step that put a gateway frame on the air
         self.gateway_up = False  # the world node keeps it: reports are expected only from a live gateway
         xbee.on_transmit = lambda tx: self.tx.put((time.monotonic(), tx))
 
@@ -113,6 +114,8 @@ class RadioBodies:
                     self.xbee.transmit_status(old.kind, old.frame_id, True)  # merged into the newer one
             newest[k] = tx
         self.held = []
+        if newest:
+            self.air_times.append(t)
         for tx in newest.values():
             if tx.dest == BROADCAST:
                 arrivals = self.radio.broadcast(t, len(tx.rf_data), [self.cfg.link_up(i, t) for i in range(self.n)])

@@ -12,7 +12,8 @@ Lockstep adds gates to the world core's cycle (docs/hil.md):
   forwarding until the gateway has written each of them on the serial line;
   (step: faults, on the air at t_k, every firmware over H, status frames up)
   reporting until the gateway has published every status frame written to it;
-  barrier   one get round trip to the agents, so frame k + 1 cannot overtake a report.
+  barrier   one get round trip to the agents, so frame k + 1 cannot overtake a report;
+  paced     while the gateway is gone, until H of wall time has passed since frame k.
 Each gate waits at most the scenario's lockstep_timeout and counts a miss.
 Real time has no gates: each tick the frames the gateway wrote go on the air.
 """
@@ -66,7 +67,7 @@ class HilWorldNode(WorldNode):
         return [*super().watches(), GATEWAY_ALIVE, *([TRACKER_ALIVE] if self.camera is not None else [])]
 
     def wake_at(self) -> float:
-        polling = self.phase == "forwarding" or self._polling_link()
+        polling = self.phase == "forwarding" or self._polling_link() or self._relinking()
         return min(super().wake_at(), self.poll_at) if polling else super().wake_at()
 
     def on_alive(self, event: Alive, now: float) -> list[Output]:
@@ -75,7 +76,8 @@ class HilWorldNode(WorldNode):
             return self._maybe_begin(now) if self.phase == "ready" else []
         if event.key != GATEWAY_ALIVE:
             return super().on_alive(event, now)
-        self.gateway_alive = self.link.gateway_up = event.alive
+        self.gateway_alive, self.gateway_linked = event.alive, False
+        self._resync()
         if self.phase == "ready":
             return self._maybe_begin(now)
         if not event.alive:
@@ -89,9 +91,9 @@ class HilWorldNode(WorldNode):
         return []
 
     def tick(self, now: float) -> list[Output]:
-        if self._polling_link() and now >= self.poll_at:
+        if (self._polling_link() or self._relinking()) and now >= self.poll_at:
             self.poll_at = now + 0.1
-            return [Get(GATEWAY_STATS, 0.5)]  # has it opened the coordinator yet?
+            return [Get(GATEWAY_STATS, 0.5), *super().tick(now)]  # has it opened the coordinator yet?
         if self.phase == "forwarding":
             if self.link.forwarded(self.arena.k, self._to_forward()):
                 return super()._advance(now)
@@ -107,7 +109,10 @@ class HilWorldNode(WorldNode):
             return self._tracking_done(now)
         if self.phase == "reporting":
             self.count["reports_missing"] += 1
+            self._resync()  # what never came will not: wait only for later reports
             return self._reported(now)
+        if self.phase == "paced":
+            return self._paced_next(now)
         if self.phase == "regather":
             self.phase, self.deadline = "gathering", now + STATS_GATHER + 1.0
             return [Get(keys.STATS_ALL, STATS_GATHER)]
@@ -116,7 +121,9 @@ class HilWorldNode(WorldNode):
     def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None:
         if selector == GATEWAY_STATS:
             st = self.drops.decode(key, payload, Stats.decode, None)
-            self.gateway_linked |= st is not None and st.figures.get("link_up") == 1.0
+            if st is not None and st.figures.get("link_up") == 1.0 and not self.gateway_linked:
+                self.gateway_linked = self.link.gateway_up = True
+                self._resync()
         elif selector != AGENT_STATS:  # the barrier's replies are only a round trip
             super().on_reply(selector, key, payload, now)
 
@@ -126,8 +133,7 @@ class HilWorldNode(WorldNode):
         if selector == AGENT_STATS:
             if self.phase != "barrier":
                 return []
-            self.phase = "running"
-            return self._next(now)
+            return self._paced_next(now)
         if self.phase == "gathering" and self.gateway_alive and now < self.gather_until:
             gw = self.agent_stats.get(f"{keys.ROLE_GATEWAY}/0")
             # The gateway refreshes its stats every STATS_PERIOD of wall time; a run can be shorter.
@@ -139,6 +145,20 @@ class HilWorldNode(WorldNode):
     # --- the gates ------------------------------------------------------------------
     def _polling_link(self) -> bool:
         return self.phase == "ready" and self._others_ready() and not self.gateway_linked
+
+    def _relinking(self) -> bool:
+        """A gateway back during the run: until its stats say its port is open, the status
+        frames we write may go to its handshake, so none is waited for, nor any command."""
+        return self.phase != "ready" and self.gateway_alive and not self.gateway_linked
+
+    def _gateway_ready(self) -> bool:
+        return self.gateway_alive and self.gateway_linked
+
+    def _resync(self) -> None:
+        """Wait for no report written before now: the gateway missed it (restart, noise)."""
+        self.link.gateway_up = self._gateway_ready()
+        self.link.expected = list(self.reports)
+        self.link.written_at = [[] for _ in self.reports]
 
     def _others_ready(self) -> bool:
         return self.gateway_alive and (self.camera is None or self.tracker_alive)
@@ -157,7 +177,7 @@ class HilWorldNode(WorldNode):
         return {i: c for i, (c, _) in self.latest.items() if c.seq == k and i in self.alive}
 
     def _advance(self, now: float) -> list[Output]:
-        if self.lockstep and self.gateway_alive and not self.link.forwarded(self.arena.k, self._to_forward()):
+        if self.lockstep and self._gateway_ready() and not self.link.forwarded(self.arena.k, self._to_forward()):
             self.phase, self.deadline, self.poll_at = "forwarding", now + self.sc.lockstep_timeout, now + POLL
             return []
         return super()._advance(now)
@@ -168,7 +188,7 @@ class HilWorldNode(WorldNode):
 
     def _stepped(self, now: float) -> list[Output]:
         self.phase = "running"
-        if self.gateway_alive and any(r < e for r, e in zip(self.reports, self.link.expected, strict=True)):
+        if self._gateway_ready() and any(r < e for r, e in zip(self.reports, self.link.expected, strict=True)):
             self.phase, self.deadline = "reporting", now + self.sc.lockstep_timeout
             return []
         return self._reported(now)
@@ -190,6 +210,16 @@ class HilWorldNode(WorldNode):
             # travels behind it, so by the agents' answer every report is in their inbox.
             self.phase, self.deadline = "barrier", now + self.sc.lockstep_timeout + 1.0
             return [Get(AGENT_STATS, self.sc.lockstep_timeout)]
+        return self._paced_next(now)
+
+    def _paced_next(self, now: float) -> list[Output]:
+        """While the gateway is gone, lockstep steps no faster than the wall clock: its outage
+        (a restart takes seconds of wall time) then lasts about as long in simulated time as it
+        would with real robots, instead of racing through the time limit."""
+        due = self.link.frame_at + self.sc.step
+        if self.lockstep and not self._gateway_ready() and now < due:
+            self.phase, self.deadline = "paced", due
+            return []
         self.phase = "running"
         return self._next(now)
 
@@ -245,11 +275,14 @@ class HilWorldNode(WorldNode):
         return out
 
     def _outage(self, down: float | None, back: float | None) -> dict[str, Any]:
-        """When each robot's motors stopped after the gateway went, and ran again once it was back."""
+        """When each robot's motors stopped after the gateway went, and when they ran again after
+        the first frame the new gateway wrote went on the air (its token comes before its port
+        is open and the XBee handshake done)."""
         logs = self.link.bodies.log
+        first = next((t for t in self.link.air_times if back is not None and t >= back), None)
         stop = [next((t for t, still in lg.stills if still and down is not None and t >= down), None) for lg in logs]
-        again = [next((t for t, still in lg.stills if not still and back is not None and t >= back), None)
+        again = [next((t for t, still in lg.stills if not still and first is not None and t >= first), None)
                  for lg in logs]
-        return {"down_s": down, "back_s": back,
+        return {"down_s": down, "back_s": back, "first_frame_s": first,
                 "stopped_after_s": [None if t is None or down is None else round(t - down, 4) for t in stop],
-                "moving_again_after_s": [None if t is None or back is None else round(t - back, 4) for t in again]}
+                "moving_again_after_s": [None if t is None or first is None else round(t - first, 4) for t in again]}

@@ -50,6 +50,7 @@ class HilWorldConfig:
 
 def run(cfg: HilWorldConfig, stop: Stop) -> dict[str, Any]:
     sc, n = cfg.scenario, cfg.scenario.robots
+    cfg.out.mkdir(parents=True, exist_ok=True)  # the coordinator's pty link goes there (swarm up: RUN/world)
     harness = rs.build_harness(cfg.build)
     elves = [rs.build_robot(cfg.build, i) for i in range(n)]
     hang = [rs.symbol(e, rs.HANG_SYMBOL) for e in elves]

@@ -148,8 +148,13 @@ def _agent_file(t: Table, src: str, base: Path) -> Path:
 def _pose_source(pose: Table, src: str, base: Path, rd: Path, seed: int | None, wait_agents: int | None,
                  joins: Callable[[str], list[str]]) -> list[ProcSpec]:
     if src == "world":
-        argv = ["world", str(_path(pose, "scenario", base)), "--out", str(rd / "world"),
-                "--checkpoint", str(rd / "world.ckpt")]
+        argv = ["world", str(_path(pose, "scenario", base)), "--out", str(rd / "world")]
+        if pose.flag("hil", False):
+            # No checkpoint: a restarted world could not restore the firmware's state.
+            argv += ["--hil", "--hil-build", str(_path(pose, "hil_build", base, str(rd / "firmware")))]
+            argv += ["--hil-config", str(_path(pose, "hil_config", base))] if pose.has("hil_config") else []
+        else:
+            argv += ["--checkpoint", str(rd / "world.ckpt")]
         if seed is not None:
             argv += ["--seed", str(seed)]
         if pose.has("clock"):
@@ -163,6 +168,20 @@ def _pose_source(pose: Table, src: str, base: Path, rd: Path, seed: int | None, 
             argv += ["--calibration", str(_path(pose, "calibration", base))]
         return [ProcSpec("tracker", tuple(swarm_cmd(*argv, *joins(secure.TRACKER_USER))))]
     return []
+
+
+def _hil_gateway(gw: Table, pose: Table, base: Path, rd: Path, robots: int) -> tuple[str, Path]:
+    """The real gateway on the HIL world's simulated coordinator: its pty in the world's run
+    directory, and a robots file for every robot of the scenario unless the site names one."""
+    from hil import world as hil_world  # the HIL parts only for a HIL site
+    from hil.config import load_hil_config
+    from hil.xbee import robots_toml
+
+    mode = load_hil_config(_path(pose, "hil_config", base) if pose.has("hil_config") else None, robots).mode
+    rd.mkdir(parents=True, exist_ok=True)
+    robots_file = _path(gw, "robots", base) if gw.has("robots") else robots_toml(
+        rd / hil_world.ROBOTS_NAME, list(range(robots)), mode)
+    return str(hil_world.port_path(rd / "world")), robots_file
 
 
 def _backoff(t: Table) -> Backoff:
@@ -181,8 +200,12 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     net = _routing(t, base)
 
     pose = t.table("pose")
-    pose.reject_unknown({"source", "scenario", "seed", "clock", "camera", "arena", "calibration"})
+    pose.reject_unknown({"source", "scenario", "seed", "clock", "camera", "arena", "calibration",
+                         "hil", "hil_config", "hil_build"})
     src = pose.text("source", "world", SOURCES)
+    hil = pose.flag("hil", False)
+    if hil and src != "world":
+        raise pose.fail("hil", 'hardware in the loop needs the simulated world (source = "world")')
     ag = t.table("agents")
     ag.reject_unknown({"ids", "scenario", "seed"})
     agent_file = _agent_file(t, src, base)
@@ -201,7 +224,7 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     ep = _local(net.listen[0])
     users = [*(secure.robot_user(i) for i in ids), secure.OPERATOR_USER,
              {"world": secure.WORLD_USER, "tracker": secure.TRACKER_USER}.get(src, ""),
-             secure.GATEWAY_USER if t.has("gateway") else ""]
+             secure.GATEWAY_USER if t.has("gateway") or hil else ""]
     own = own_credentials(net.creds, [u for u in users if u], rd / CREDENTIALS_DIR) if net.creds else {}
 
     def joins(user: str) -> list[str]:
@@ -218,10 +241,11 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
         router = ProcSpec("router", tuple(swarm_cmd("router", *(a for e in net.listen for a in ("--listen", e)),
                                                     *(a for e in net.connect for a in ("--connect", e)))))
     procs = _pose_source(pose, src, base, rd, seed, robots if len(ids) < robots else None, joins)
-    if t.has("gateway"):
+    if t.has("gateway") or hil:
+        port, robots_file = (gw.text("port"), _path(gw, "robots", base)) if not hil else _hil_gateway(
+            gw, pose, base, rd, robots)
         procs.append(ProcSpec("gateway", tuple(swarm_cmd(
-            "gateway", "--port", gw.text("port"), "--robots", str(_path(gw, "robots", base)),
-            *joins(secure.GATEWAY_USER)))))
+            "gateway", "--port", port, "--robots", str(robots_file), *joins(secure.GATEWAY_USER)))))
     for i in ids:
         argv = ["agent", "--id", str(i), "--scenario", str(agent_file)]
         if seed is not None:

@@ -8,22 +8,26 @@ a sleeping core's idle cycles (3x real time with six MCUs on two cores)."""
 
 from __future__ import annotations
 
+import json
+import os
 import signal
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-import zenoh
 
 from agents import keys
+from agents.bus import session_for
+from agents.config import ZenohConfig
 from agents.messages import Frame
-from swarm.launch import Fleet, swarm_cmd
+from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 from swarm.run import RunConfig, run
 from world.local import run_local
 from world.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
+from swarmkit import SCENARIOS, dump_logs, wait_for
 
 SHORT = """name = "hil-short"
 seed = {seed}
@@ -171,6 +175,20 @@ def test_faults_dropout_stall_garbage(tmp_path: Path, hil_build: Path):
     assert h["reports_missing"] == 0 and s["steps"] == 125
 
 
+SITE = """name = "hil-up"
+run_dir = "{rd}"
+[router]
+listen = ["tcp/127.0.0.1:{port}"]
+[pose]
+source = "world"
+scenario = "{sc}"
+hil = true
+hil_build = "{build}"
+[supervise]
+backoff_first = 0.3
+"""
+
+
 def _moving(frames: list[Frame], since: int, robot: int) -> bool:
     later = [f for f in frames if f.seq >= since]
     if len(later) < 2:
@@ -179,42 +197,36 @@ def _moving(frames: list[Frame], since: int, robot: int) -> bool:
     return a is not None and b is not None and abs(a.x - b.x) + abs(a.y - b.y) > 0.5
 
 
-def test_gateway_killed_and_restarted(tmp_path: Path, hil_build: Path, fleet: Fleet, router: str,
-                                      client: zenoh.Session):
-    """Every robot stops while the gateway is gone (firmware timeout), and drives again once it is back."""
-    out = tmp_path / "out"
-    out.mkdir()
-    sc = short(tmp_path, limit=200.0, tx=190.0)
-    from hil.world import ROBOTS_NAME, port_path
-    from hil.xbee import robots_toml
-
-    robots = robots_toml(out / ROBOTS_NAME, [0, 1], "unicast")
+def test_gateway_killed_and_restarted_by_swarm_up(tmp_path: Path, hil_build: Path, fleet: Fleet):
+    """`swarm up` of a HIL site; the gateway is SIGKILLed mid-run and the supervisor restarts it.
+    Asserted in the loop, from the firmware bodies' own motor log (simulated time): every robot
+    stopped within the firmware's 200 ms command timeout of the gateway going, and drove again
+    once it was back. While the gateway is gone lockstep is paced to the wall clock, so its
+    restart (backoff 0.3 s plus the gateway's start, ~2 s wall) lasts about as long simulated."""
+    rd, port = tmp_path / "run", free_port()
+    site = tmp_path / "site.toml"
+    site.write_text(SITE.format(rd=rd, port=port, sc=short(tmp_path, limit=9.0, tx=190.0), build=hil_build))
+    fleet.start("up", swarm_cmd("up", str(site)))
+    wait_port(port)
     frames: list[Frame] = []
-    sub = client.declare_subscriber(keys.FRAME, lambda smp: frames.append(Frame.decode(smp.payload.to_bytes())))
-    gateway = swarm_cmd("gateway", "--port", str(port_path(out)), "--robots", str(robots), *client_args(router))
-    try:
-        fleet.start("world", swarm_cmd("world", str(sc), "--out", str(out), "--hil", "--hil-build", str(hil_build),
-                                       *client_args(router)))
-        for i in (0, 1):
-            fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(sc), *client_args(router)))
-        fleet.start("gateway", gateway)
+    with session_for(ZenohConfig(mode="client", connect=(f"tcp/127.0.0.1:{port}",))) as client:
+        sub = client.declare_subscriber(keys.FRAME, lambda smp: frames.append(Frame.decode(smp.payload.to_bytes())))
         try:
-            wait_for(lambda: len(frames) > 50 and _moving(frames, 25, 0), 60, "robots driving")
-            fleet.signal("gateway", signal.SIGKILL)
-            fleet.children["gateway"].proc.wait()
-            killed = frames[-1].seq
-            # Nothing reaches the robots now: the world steps on, and within 200 ms simulated
-            # (5 frames) plus a frame of slack the poses freeze.
-            wait_for(lambda: len(frames) > 0 and frames[-1].seq > killed + 20, 30, "frames after the kill")
-            assert not _moving(frames, killed + 7, 0) and not _moving(frames, killed + 7, 1)
-            fleet.start("gateway", gateway, append=True)
-            back = frames[-1].seq
-            wait_for(lambda: _moving(frames, back + 1, 0) and _moving(frames, back + 1, 1), 60,
-                     "robots driving after the restart")
-        except AssertionError:
-            print(dump_logs(fleet))
+            wait_for(lambda: len(frames) > 25 and _moving(frames, 12, 0) and _moving(frames, 12, 1), 60,
+                     "robots driving")
+            state = json.loads((rd / "state.json").read_text())
+            os.kill(int(state["processes"]["gateway"]["pid"]), signal.SIGKILL)  # ours: swarm up started it
+            assert fleet.children["up"].proc.wait(timeout=120) == 0
+        except (AssertionError, subprocess.TimeoutExpired):
+            print(dump_logs(fleet), (rd / "supervise.log").read_text(errors="replace") if rd.exists() else "")
             raise
-    finally:
-        sub.undeclare()
-    died = [c.name for c in fleet.children.values() if c.proc.poll() is not None and c.name != "router"]
-    assert not died, died  # the world and the agents rode it out, and the new gateway runs
+        finally:
+            sub.undeclare()
+    assert "gateway restarted as pid" in (rd / "supervise.log").read_text()
+    s = json.loads((rd / "world" / "summary.json").read_text())
+    (out,) = s["hil"]["gateway_outages"]
+    assert out["back_s"] is not None and out["back_s"] - out["down_s"] > 0.5, out  # paced: ~the wall restart
+    for stopped, again in zip(out["stopped_after_s"], out["moving_again_after_s"], strict=True):
+        assert stopped is not None and stopped <= 0.2 + 0.04, out  # the firmware's timeout (+ a step)
+        assert again is not None and again <= 0.1, out  # after the first frame through the new gateway
+    assert s["hil"]["missed_commands"] == 0 and s["sim_time_s"] == 9.0
