@@ -18,7 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from agents.messages import CameraImage, Frame, Pose
+from agents.messages import CameraImage, Frame, Pose, Target
 from tracker import geometry as g
 from tracker import render
 from tracker.arena import ArenaConfig, load_arena
@@ -32,6 +32,8 @@ FOCAL = 0.72  # focal length / image width (~70 deg across)
 FIXED_OUT = 8.0  # cm: the fixed markers' centres this far outside the walls, clear of every robot
 FIXED_SIZE = 10.0  # cm
 ROBOT_MARKER0 = 10  # robot i wears marker 10 + i (DICT_4X4_50: 40 robots)
+TARGET_MARKER0 = 4  # with a moving target, target j wears floor marker 4 + j (up to 6 targets)
+TARGET_SIZE = 6.0  # cm
 MARGIN = 1.12  # the view is this much wider than the fixed markers' extent
 TILT = 3.0  # deg, the camera's tilt off vertical
 JPEG_QUALITY = 92  # a 1600x1200 frame ~400 kB, under the bus's 1 MB message limit
@@ -46,6 +48,12 @@ def arena_toml(sc: Scenario) -> str:
     fixed = "".join(f"[[corners.markers]]\nid = {i}\nx = {x!r}\ny = {y!r}\nheading = 90.0\n"
                     for i, (x, y) in enumerate([(-o, -o), (w + o, -o), (w + o, h + o), (-o, h + o)]))
     targets = "".join(f"[[targets]]\nx = {t.x!r}\ny = {t.y!r}\nradius = {t.radius!r}\n" for t in sc.targets)
+    if any(t.path and t.speed > 0 for t in sc.targets):  # a camera knows where a target is only by seeing it
+        if len(sc.targets) > ROBOT_MARKER0 - TARGET_MARKER0:
+            raise ValueError(f"--camera: markers for {ROBOT_MARKER0 - TARGET_MARKER0} moving-target runs' targets, "
+                             f"the scenario has {len(sc.targets)}")
+        ids = list(range(TARGET_MARKER0, TARGET_MARKER0 + len(sc.targets)))
+        targets += f"[target_markers]\nids = {ids}\nsize = {TARGET_SIZE!r}\nheight = 0.0\n"
     return ("# The rig of a `swarm run --hil --camera`, written by the run (hil/camera.py).\n"
             f"[arena]\nwidth = {w!r}\nheight = {h!r}\n[markers]\ndictionary = \"DICT_4X4_50\"\n"
             f"[corners]\nsize = {FIXED_SIZE!r}\nheight = 0.0\n{fixed}"
@@ -105,12 +113,16 @@ class Camera:
         self.frames = self.missing = self.seen = self.expected = 0
         self.err_mm: list[float] = []
         self.heading_deg: list[float] = []
+        self.target_truth: dict[int, tuple[Target, ...]] = {}
+        self.target_err_mm: list[float] = []  # moving-target runs: published target centre vs truth
         self.render_s = 0.0
         self.max_bytes = 0
 
-    def image(self, k: int, t: float, poses: tuple[Pose, ...]) -> CameraImage:
+    def image(self, k: int, t: float, poses: tuple[Pose, ...], targets: tuple[Target, ...] = ()) -> CameraImage:
         t0 = time.perf_counter()
-        img = self.renderer.render_robots([render.RobotTruth(p.robot, p.x, p.y, p.theta) for p in poses], self.rng)
+        img = self.renderer.render_robots([render.RobotTruth(p.robot, p.x, p.y, p.theta) for p in poses], self.rng,
+                                          [(tg.target, tg.x, tg.y) for tg in targets])
+        self.target_truth[k] = targets
         ok, buf = cv2.imencode(".jpg", img[:, :, 0], [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         assert ok, "OpenCV could not encode a JPEG"
         self.render_s += time.perf_counter() - t0
@@ -123,11 +135,16 @@ class Camera:
         if k not in self.truth:
             return  # scored already (a late frame after the lockstep wait gave up), or not ours
         truth = self.truth.pop(k)
+        moved = self.target_truth.pop(k, ())
         self.frames += 1
         self.expected += len(truth)
         if frame is None:
             self.missing += 1
             return
+        for tg in moved if self.arena.target_markers else ():
+            got_t = next((x for x in frame.targets if x.target == tg.target), None)
+            if got_t is not None:
+                self.target_err_mm.append(10 * math.hypot(got_t.x - tg.x, got_t.y - tg.y))
         for p in truth:
             got = frame.pose(p.robot)
             if got is None or got.stamp != frame.stamp:  # not seen in this image: an old pose ageing
@@ -151,6 +168,8 @@ class Camera:
                                   "max": max(self.err_mm, default=None)},
                 "heading_error_deg": {"p50": pct(self.heading_deg, 50), "p95": pct(self.heading_deg, 95),
                                       "max": max(self.heading_deg, default=None)},
+                "target_error_mm": {"p50": pct(self.target_err_mm, 50), "p95": pct(self.target_err_mm, 95),
+                                    "max": max(self.target_err_mm, default=None)},
                 "image_size": list(SIZE), "jpeg_bytes_max": self.max_bytes,
                 "render_ms_per_frame": 1000 * self.render_s / max(1, self.frames),
                 "tracker": tracker_stats}

@@ -235,7 +235,7 @@ class HilWorldNode(WorldNode):
         a = self.arena
         if self.camera is None:
             return [Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
-        return [Put(keys.CAMERA, self.camera.image(k, a.t, a.poses()).encode())]
+        return [Put(keys.CAMERA, self.camera.image(k, a.t, a.poses(), a.target_messages()).encode())]
 
     # --- the camera -----------------------------------------------------------------
     def _tracked(self, key: str, payload: bytes, now: float) -> list[Output]:

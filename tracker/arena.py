@@ -48,6 +48,11 @@ class ArenaConfig:
     heading_offset: float  # rad, robot heading minus marker heading
     targets: tuple[Target, ...]
     drop_after: float = DROP_AFTER  # s
+    # A target may wear a floor marker (a moving one must, to be tracked): target j wears
+    # target_markers[j]; without one the camera publishes the target where the file puts it.
+    target_markers: tuple[int, ...] = ()
+    target_size: float = 6.0  # cm
+    target_height: float = 0.0  # cm, its marker plane above the floor
 
     @property
     def robots(self) -> int:
@@ -70,8 +75,8 @@ def _id(t: Table, key: str, v: object, dict_size: int) -> int:
 
 def load_arena(path: str | Path) -> ArenaConfig:
     t = read_toml(path)
-    t.reject_unknown({"name", "seed", "arena", "markers", "corners", "robots", "targets", "tracker",
-                      "controller"})
+    t.reject_unknown({"name", "seed", "arena", "markers", "corners", "robots", "targets", "target_markers",
+                      "tracker", "controller"})
     arena = t.table("arena")
     arena.reject_unknown({"width", "height"})
     width = arena.num("width", const.ARENA_WIDTH, 10.0)
@@ -116,6 +121,16 @@ def load_arena(path: str | Path) -> ArenaConfig:
     # The same loader as scenarios'; the camera publishes where a target starts.
     targets = [Target(i, spec.x, spec.y, spec.radius) for i, spec in enumerate(load_targets(t, width, height))]
 
+    tm = t.table("target_markers")
+    tm.reject_unknown({"ids", "size", "height"})
+    tids = tm.data.get("ids", [])
+    if not isinstance(tids, list) or len(tids) > len(targets):
+        raise tm.fail("ids", f"must be an array of at most {len(targets)} marker ids (target j wears the j-th)")
+    target_markers = tuple(_id(tm, f"ids[{j}]", v, dict_size) for j, v in enumerate(tids))
+    taken = set(robot_markers) | {c.id for c in corners}
+    if set(target_markers) & taken or len(set(target_markers)) != len(target_markers):
+        raise tm.fail("ids", "a target marker id is used twice, or by a robot or a fixed marker")
+
     tr = t.table("tracker")
     tr.reject_unknown({"drop_after"})
     return ArenaConfig(
@@ -126,6 +141,7 @@ def load_arena(path: str | Path) -> ArenaConfig:
         robot_height=rt.num("height", 8.0, 0.0),
         heading_offset=math.radians(rt.num("heading_offset", 0.0, -360.0, 360.0)),
         targets=tuple(targets), drop_after=tr.num("drop_after", DROP_AFTER, 0.0),
+        target_markers=target_markers, target_size=tm.num("size", 6.0, 0.5), target_height=tm.num("height", 0.0, 0.0),
     )
 
 

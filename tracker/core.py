@@ -71,7 +71,7 @@ class TrackerCore:
             self.trouble = located.trouble
         if seq is not None:
             self.book.seq = seq
-        frame = self.book.frame(stamp, located.robots)
+        frame = self.book.frame(stamp, located.robots, located.targets)
         self.frames += 1
         self.sightings += len(located.robots)
         self.rejected += located.rejected

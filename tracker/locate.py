@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.const import POSE_MARGIN
-from agents.messages import Frame, Pose
+from agents.messages import Frame, Pose, Target
 from tracker import geometry as g
 from tracker.arena import ArenaConfig
 from tracker.detect import Detection
@@ -28,6 +28,7 @@ class Located:
     robots: dict[int, tuple[float, float, float]]  # robot -> x, y (cm), heading (rad)
     rejected: int  # robot markers seen but not used (outside the arena, duplicated)
     trouble: str = ""  # with camera None: why the arena could not be placed, and what to do
+    targets: dict[int, tuple[float, float]] = field(default_factory=dict)  # target -> x, y (cm) of its marker
 
 
 class Locator:
@@ -42,6 +43,7 @@ class Locator:
         self._fixed = {c.id: g.marker_corners(c.x, c.y, arena.corner_size, c.heading, arena.corner_height)
                        for c in arena.corners}
         self._robot_of = arena.robot_of()
+        self._target_of = {m: j for j, m in enumerate(arena.target_markers)}
 
     def locate(self, detections: list[Detection], size: tuple[int, int]) -> Located:
         arena = self.arena
@@ -84,7 +86,18 @@ class Locator:
                 rejected += 1
                 continue
             robots[robot] = (x, y, g.wrap_angle(heading + arena.heading_offset))
-        return Located(self.camera, rms, robots, rejected)
+        return Located(self.camera, rms, robots, rejected, targets=self._targets(detections, self.camera, intr))
+
+    def _targets(self, detections: list[Detection], camera: g.CameraPose,
+                 intr: g.Intrinsics) -> dict[int, tuple[float, float]]:
+        """Each target marker seen, on its plane; one outside the arena is a misread."""
+        a, m, out = self.arena, POSE_MARGIN, {}
+        for d in detections:
+            if (j := self._target_of.get(d.id)) is not None:
+                x, y, _ = g.marker_pose(g.rays_to_plane(camera, g.normalise(intr, d.corners), a.target_height))
+                if -m <= x <= a.width + m and -m <= y <= a.height + m:
+                    out[j] = (x, y)
+        return out
 
     def _trouble(self, seen: int, rms: float) -> str:
         n = len(self._fixed)
@@ -107,13 +120,18 @@ class PoseBook:
 
     arena: ArenaConfig
     last: dict[int, Pose] = field(default_factory=dict)
+    where: dict[int, tuple[float, float]] = field(default_factory=dict)  # target -> last seen x, y
     seq: int = 0
     epoch: int = 0  # this run of the tracker (messages.Frame.epoch); the node sets its start time
 
-    def frame(self, stamp: float, robots: dict[int, tuple[float, float, float]]) -> Frame:
+    def frame(self, stamp: float, robots: dict[int, tuple[float, float, float]],
+              targets: dict[int, tuple[float, float]] | None = None) -> Frame:
         for robot, (x, y, theta) in robots.items():
             self.last[robot] = Pose(robot, x, y, theta, stamp)
         self.last = {r: p for r, p in self.last.items() if stamp - p.stamp <= self.arena.drop_after}
-        frame = Frame(self.seq, stamp, tuple(self.last[r] for r in sorted(self.last)), self.arena.targets, self.epoch)
+        # A target is where its marker was last seen (a robot over it hides it), else where the file says.
+        self.where.update(targets or {})
+        tg = tuple(Target(t.target, *self.where.get(t.target, (t.x, t.y)), t.radius) for t in self.arena.targets)
+        frame = Frame(self.seq, stamp, tuple(self.last[r] for r in sorted(self.last)), tg, self.epoch)
         self.seq += 1
         return frame

@@ -10,6 +10,7 @@ generator.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -145,7 +146,7 @@ class Renderer:
         f = intr.matrix[0, 0]
         centre_depth = float(np.linalg.norm(rig.pose.centre))
         self._cell = {size: max(2, math.ceil(size * f / centre_depth / (dictionary(arena.dictionary).markerSize + 2)))
-                      for size in (arena.corner_size, arena.robot_size)}
+                      for size in (arena.corner_size, arena.robot_size, arena.target_size)}
         for c in arena.corners:
             self._put(self.base, c.id, arena.corner_size, c.x, c.y, c.heading, arena.corner_height, 0.5,
                       disc=False)
@@ -184,19 +185,28 @@ class Renderer:
         return [self._put(img, a.robot_markers[r.robot], a.robot_size, r.x, r.y, r.theta - a.heading_offset,
                           a.robot_height, pad, disc=True) for r in robots]
 
-    def render(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+    def _targets(self, img: Floats, targets: Sequence[tuple[int, float, float]]) -> list[Floats]:
+        """Target j's floor marker at (x, y), facing +y; under the robots, which may hide it."""
+        a = self.arena
+        return [self._put(img, a.target_markers[j], a.target_size, x, y, math.pi / 2, a.target_height, 0.5,
+                          disc=False) for j, x, y in targets if j < len(a.target_markers)]
+
+    def render(self, robots: list[RobotTruth], rng: np.random.Generator,
+               targets: Sequence[tuple[int, float, float]] = ()) -> Image:
         img = self.base.copy()
+        self._targets(img, targets)
         self._robots(img, robots)
         return self.finish(img, rng)
 
-    def render_robots(self, robots: list[RobotTruth], rng: np.random.Generator) -> Image:
+    def render_robots(self, robots: list[RobotTruth], rng: np.random.Generator,
+                      targets: Sequence[tuple[int, float, float]] = ()) -> Image:
         """The same image as `render`, but light, lens and blur run only around each robot, over
         a background put through them once (the floor and fixed markers do not move): ~3x faster
         at 1600x1200, for a lockstep run that renders every step."""
         if self._background is None:
             self._background = self._optics(self.base)
         ideal = self.base.copy()
-        quads = self._robots(ideal, robots)
+        quads = self._targets(ideal, targets) + self._robots(ideal, robots)
         lit = ideal * self.light
         img = self._background.copy()
         h, w = img.shape

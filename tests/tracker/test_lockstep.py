@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from agents.messages import CameraImage, Pose
+from agents.messages import CameraImage, Pose, Target
 from hil.camera import Camera
 from tracker import render
 from tracker.calibrate import load_calibration
@@ -80,3 +80,25 @@ def test_rendering_only_around_the_robots_gives_the_full_render(tmp_path: Path):
     fast = quiet.render_robots(truth, np.random.default_rng(2)).astype(int)
     assert np.abs(full - fast).max() <= 1  # float rounding only
     assert np.abs(full - quiet.render([], np.random.default_rng(2)).astype(int)).max() > 100  # robots drawn
+
+
+def test_a_moving_target_is_published_where_the_camera_sees_its_marker(tmp_path: Path):
+    """paper-5's target moves: its rig gives it a floor marker, the world renders it where the
+    target is now, and the tracker publishes that position (not the arena file's start)."""
+    sc = load_scenario(ROOT / "scenarios" / "paper-5-moving-target.toml")
+    cam = Camera(tmp_path, sc)
+    assert cam.arena.target_markers == (4,)
+    core = TrackerCore(cam.arena, load_calibration(tmp_path / "camera.toml"), epoch=1)
+    start = sc.targets[0]
+    for k, (x, y) in enumerate([(start.x, start.y), (120.0, 125.0), (60.0, 100.0)]):
+        moved = (Target(0, x, y, start.radius),)
+        msg = cam.image(k, 0.04 * k, _poses(k), moved)
+        img = cv2.imdecode(np.frombuffer(msg.jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+        frame = core.step(img, msg.stamp, msg.seq).frame
+        cam.score(k, frame)
+        (got,) = frame.targets
+        assert abs(got.x - x) < 0.2 and abs(got.y - y) < 0.2 and got.radius == start.radius, (got, x, y)
+    f = cam.figures({})
+    assert f["target_error_mm"]["max"] <= 2.0 and f["detection_rate"] >= 17 / 18, f
+    # Paper-1's target stands still: no marker, the file's position, as before.
+    assert Camera(tmp_path / "p1", load_scenario(PAPER_1)).arena.target_markers == ()
