@@ -131,7 +131,7 @@ class WorldNode(Survival, NodeBase):
         if self.phase == "ready":
             return self._begin(now)
         if self.phase == "running" and self.sc.clock == "lockstep":
-            self.missed += len(self._pending())
+            self.missed += len(self.waiting)
             return self._advance(now)
         if self.phase == "running":
             return self._realtime_tick(now)
@@ -203,9 +203,6 @@ class WorldNode(Survival, NodeBase):
     def _answered(self, robot: int, k: int) -> bool:
         got = self.latest.get(robot)
         return got is not None and got[0].seq == k
-
-    def _pending(self) -> list[int]:
-        return sorted(self.waiting)
 
     def _all_answered(self) -> bool:
         return not self.waiting

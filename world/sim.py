@@ -22,8 +22,6 @@ from world import bound
 from world.layout import MovingTarget, start_positions
 from world.scenario import Scenario
 
-__all__ = ["Arena", "Bodies", "Collisions", "MovingTarget", "make_arena"]
-
 RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 # Above this many robots, robot-robot sensing and contacts look only at pairs a cell
 # list finds close (O(n)); below, every pair (O(n^2) numpy is faster for few robots).
@@ -44,8 +42,8 @@ class Collisions:
 
 
 class Bodies(Protocol):
-    """Robot bodies that drive themselves, e.g. firmware in simavr (hil/bodies.py): given the
-    poses and each robot's sensor bits, the poses dt later and who ran the reflex (0/1 each)."""
+    """Bodies that drive themselves (hil/link.py: firmware behind a radio): poses and sensor
+    bits in, the poses dt later and who ran the reflex (0/1 each) out."""
 
     def drive(self, state: np.ndarray, sensors: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]: ...
 
