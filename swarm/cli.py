@@ -67,7 +67,8 @@ def _sets(p: argparse.ArgumentParser, what: str) -> None:
 def _hil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hil", action="store_true",
                    help="hardware in the loop: each body runs its firmware in simavr, commands go over the real "
-                        "gateway, a simulated XBee coordinator and a radio model (lockstep, or --realtime on the wall clock; docs/hil.md)")
+                        "gateway, a simulated XBee coordinator and a radio model (lockstep, or --realtime on "
+                        "the wall clock; docs/hil.md)")
     p.add_argument("--hil-config", type=Path, metavar="FILE.toml",
                    help="radio mode, loss and latency, and faults to inject (docs/hil.md)")
     p.add_argument("--hil-build", type=Path, metavar="DIR",
