@@ -14,6 +14,7 @@ the --hil --camera row imports.)
    (agent step, router, gateway process) and report on the serial line -> on the bus (gateway).
 3. Lockstep speed: N robots for --sim-s simulated seconds, --hil against plain lockstep over
    Zenoh in the same run (the reference), with the firmware's and the world's CPU time.
+4. --hil --realtime: how many of the world's wall-clock ticks came more than a step late.
 Run by hand with `nice`; never part of the test suite.
 """
 
@@ -102,13 +103,14 @@ def firmware_latency(build: Path, samples: int) -> dict[str, dict[str, float] | 
     return {k: percentiles(v) for k, v in out.items()}
 
 
-def one(n: int, sim_s: float, hil: bool, mode: str, build: Path, camera: bool = False) -> dict:
+def one(n: int, sim_s: float, hil: bool, mode: str, build: Path, camera: bool = False,
+        clock: str = "lockstep") -> dict:
     with tempfile.TemporaryDirectory() as d:
         sc = Path(d) / "sc.toml"
         sc.write_text(SCENARIO.format(n=n, t=sim_s))
         cfg = Path(d) / "hil.toml"
         cfg.write_text(f'[radio]\nmode = "{mode}"\n')
-        return run(RunConfig(sc, Path(d) / "out", clock="lockstep", hil=hil, hil_config=cfg if hil else None,
+        return run(RunConfig(sc, Path(d) / "out", clock=clock, hil=hil, hil_config=cfg if hil else None,
                              hil_build=build, camera=camera))
 
 
@@ -139,6 +141,17 @@ def main() -> None:
             print(f"{n:>6} {'hil ' + mode:>12} {s['sim_time_s']:>6.1f} {s['wall_time_s']:>7.1f} "
                   f"{s['speedup']:>7.2f} {ref['speedup']:>10.2f} {ratio:>8.2f} {cpu['firmware_s']:>9.1f} "
                   f"{cpu['world_s']:>11.1f}")
+    # --hil --realtime: does the loop keep up with the wall clock? late ticks (a tick more than
+    # one step H late) per tick; the firmware's and the world's CPU per simulated second.
+    print(f"{'robots':>6} {'run':>12} {'ticks':>6} {'late':>6} {'late %':>7} {'fw CPU s':>9} {'world CPU s':>11}")
+    for n in [6] if a.quick else [2, 4, 6, 8]:
+        s = one(n, a.sim_s, True, "unicast", build, clock="realtime")
+        late = s["late_ticks"] / max(1, s["steps"])
+        rows.append({"robots": n, "mode": "realtime", "steps": s["steps"], "late_ticks": s["late_ticks"],
+                     "wall_s": s["wall_time_s"], "cpu": s["hil"]["cpu"], "radio": s["hil"]["radio"],
+                     "superseded": s["hil"]["superseded"]})
+        print(f"{n:>6} {'hil realtime':>12} {s['steps']:>6} {s['late_ticks']:>6} {100 * late:>7.1f} "
+              f"{s['hil']['cpu']['firmware_s']:>9.1f} {s['hil']['cpu']['world_s']:>11.1f}")
     print(json.dumps(rows))
 
 
