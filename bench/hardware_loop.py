@@ -118,13 +118,19 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true", help="6 robots only, fewer latency samples")
     p.add_argument("--sim-s", type=float, default=20.0, help="simulated seconds per speed run")
+    p.add_argument("--realtime-sizes", type=lambda v: [int(x) for x in v.split(",")], metavar="N,N,...",
+                   help="only the --hil --realtime rows, for these robot counts")
     a = p.parse_args()
     build = HERE.parent / "firmware" / "build-bench"
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}")
+    rows: list[dict] = []
+    if a.realtime_sizes:
+        realtime_rows(a.realtime_sizes, a.sim_s, build, rows)
+        print(json.dumps(rows))
+        return
     lat = firmware_latency(build, 40 if a.quick else 200)
     print("simulated latency ms:", json.dumps(lat))
-    rows = []
     sizes = [6] if a.quick else [2, 4, 6, 8]
     print(f"{'robots':>6} {'run':>12} {'sim s':>6} {'wall s':>7} {'x real':>7} {'ref x real':>10} "
           f"{'hil/ref':>8} {'fw CPU s':>9} {'world CPU s':>11}")
@@ -141,18 +147,24 @@ def main() -> None:
             print(f"{n:>6} {'hil ' + mode:>12} {s['sim_time_s']:>6.1f} {s['wall_time_s']:>7.1f} "
                   f"{s['speedup']:>7.2f} {ref['speedup']:>10.2f} {ratio:>8.2f} {cpu['firmware_s']:>9.1f} "
                   f"{cpu['world_s']:>11.1f}")
-    # --hil --realtime: does the loop keep up with the wall clock? late ticks (a tick more than
-    # one step H late) per tick; the firmware's and the world's CPU per simulated second.
-    print(f"{'robots':>6} {'run':>12} {'ticks':>6} {'late':>6} {'late %':>7} {'fw CPU s':>9} {'world CPU s':>11}")
-    for n in [6] if a.quick else [2, 4, 6, 8]:
-        s = one(n, a.sim_s, True, "unicast", build, clock="realtime")
+    realtime_rows([6] if a.quick else [2, 4, 6, 8], a.sim_s, build, rows)
+    print(json.dumps(rows))
+
+
+def realtime_rows(sizes: list[int], sim_s: float, build: Path, rows: list[dict]) -> None:
+    """--hil --realtime: does the loop keep up with the wall clock? Late ticks (a tick more than
+    one step H late) per tick; the firmware's and the world's CPU."""
+    print(f"{'robots':>6} {'run':>12} {'ticks':>6} {'late':>6} {'late %':>7} {'wall s':>7} {'fw CPU s':>9} "
+          f"{'world CPU s':>11}")
+    for n in sizes:
+        s = one(n, sim_s, True, "unicast", build, clock="realtime")
         late = s["late_ticks"] / max(1, s["steps"])
         rows.append({"robots": n, "mode": "realtime", "steps": s["steps"], "late_ticks": s["late_ticks"],
                      "wall_s": s["wall_time_s"], "cpu": s["hil"]["cpu"], "radio": s["hil"]["radio"],
                      "superseded": s["hil"]["superseded"]})
         print(f"{n:>6} {'hil realtime':>12} {s['steps']:>6} {s['late_ticks']:>6} {100 * late:>7.1f} "
+              f"{s['wall_time_s']:>7.1f} "
               f"{s['hil']['cpu']['firmware_s']:>9.1f} {s['hil']['cpu']['world_s']:>11.1f}")
-    print(json.dumps(rows))
 
 
 if __name__ == "__main__":
