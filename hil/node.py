@@ -53,6 +53,7 @@ class HilWorldNode(WorldNode):
         self.gateway_alive = self.tracker_alive = self.gateway_linked = False
         self.reports = [0] * self.arena.n  # SensorReports the gateway published, per robot
         self.before = [0] * self.arena.n  # reports before this step's
+        self.reports_at_link = 0  # reports published before this gateway opened its port
         self.count = {"frames_missing": 0, "reports_missing": 0}
         self.poll_at = 0.0  # wall s: the next look at the serial line or the gateway's link
         self.gather_until = 0.0
@@ -123,6 +124,7 @@ class HilWorldNode(WorldNode):
             st = self.drops.decode(key, payload, Stats.decode, None)
             if st is not None and st.figures.get("link_up") == 1.0 and not self.gateway_linked:
                 self.gateway_linked = self.link.gateway_up = True
+                self.reports_at_link = sum(self.reports)  # a restarted gateway counts from 0
                 self._resync()
         elif selector != AGENT_STATS:  # the barrier's replies are only a round trip
             super().on_reply(selector, key, payload, now)
@@ -137,7 +139,7 @@ class HilWorldNode(WorldNode):
         if self.phase == "gathering" and self.gateway_alive and now < self.gather_until:
             gw = self.agent_stats.get(f"{keys.ROLE_GATEWAY}/0")
             # The gateway refreshes its stats every STATS_PERIOD of wall time; a run can be shorter.
-            if gw is None or gw.figures.get("reports", 0) < sum(self.link.expected):
+            if gw is None or gw.figures.get("reports", 0) < sum(self.reports) - self.reports_at_link:
                 self.phase, self.deadline = "regather", now + 0.2
                 return []
         return super().on_reply_done(selector, now)
