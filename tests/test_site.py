@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import stat
+from pathlib import Path
 
 import pytest
 from deploykit import write_site
@@ -62,3 +63,33 @@ def test_a_site_whose_scenario_cannot_run_fails_before_anything_starts(tmp_path)
     with pytest.raises(ConfigError, match=r"bad\.toml: obstacles\[\d\]\.rect: .*overlaps the home region"):
         load_site(write_site(tmp_path, scenario=bad))
     assert not (tmp_path / "run").exists(), "files written for a site that cannot run"
+
+
+HIL_SITE = """name = "hil"
+run_dir = "{rd}"
+[router]
+listen = ["tcp/127.0.0.1:17447"]
+[pose]
+source = "{src}"
+scenario = "{sc}"
+arena = "{sc}"
+camera = "0"
+hil = true
+"""
+
+
+def test_a_hil_site_starts_the_world_with_its_firmware_and_the_gateway_on_its_coordinator(tmp_path):
+    sc = Path(__file__).resolve().parents[1] / "scenarios" / "paper-1-one-target.toml"
+    f = tmp_path / "site.toml"
+    f.write_text(HIL_SITE.format(rd=tmp_path / "run", src="world", sc=sc))
+    site = load_site(f)
+    procs = {p.name: p.argv for p in site.processes}
+    world, gateway = procs["world"], procs["gateway"]
+    assert "--hil" in world and "--checkpoint" not in world  # firmware state cannot be resumed
+    assert _flag(world, "--hil-build") == str(tmp_path / "run" / "firmware")
+    assert _flag(gateway, "--port") == str(tmp_path / "run" / "world" / "ttyXBEE")  # the world's pty
+    robots = Path(_flag(gateway, "--robots")).read_text()
+    assert robots.count("[[robots]]") == 6 and 'mode = "unicast"' in robots
+    f.write_text(HIL_SITE.format(rd=tmp_path / "run", src="tracker", sc=sc))
+    with pytest.raises(ConfigError, match="needs the simulated world"):
+        load_site(f)
