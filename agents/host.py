@@ -33,15 +33,16 @@ def parse_ids(text: str) -> list[int]:
 
 
 def hosted(cfgs: list[AgentConfig], stay: bool = False) -> list[AgentNode]:
-    """One node per robot; the process's drop counts and frame view are shared (the
-    drops reported by the first agent)."""
+    """One node per robot; the process's drop counts, frame view, claim inbox and view
+    of its peers are shared (the drops reported by the first agent)."""
     if not cfgs:
         raise ValueError("no robots to host")
     sight = shared_sight(cfgs[0])  # one frame view and pose history for every hosted agent
     batch = ClaimBatch(cfgs[0].limits.robots) if shares_claims(cfgs) else None
     first = AgentNode(cfgs[0], stay, sight=sight, batch=batch, members=len(cfgs) if batch else 0)
     shared: Drops = first.drops
-    return [first, *(AgentNode(c, stay, shared, sight, batch) for c in cfgs[1:])]
+    # One liveliness watcher, the first agent, counts peers for them all.
+    return [first, *(AgentNode(c, stay, shared, sight, batch, peers=first.peers, watch=False) for c in cfgs[1:])]
 
 
 def shares_claims(cfgs: list[AgentConfig]) -> bool:

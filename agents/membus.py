@@ -4,9 +4,10 @@ Puts go into one FIFO and reach every node whose route matches, in the order
 the nodes were given; so a claim put before a command reaches every agent
 before the frame that command led to, as through the router. Tokens become
 `Alive` events in the same FIFO; gets are answered at once by every node's
-queryables. Time is virtual: it stands still while messages flow and jumps to
-the next timer when the bus is quiet, so a silent node (a frozen agent) times
-out as it would, in no wall time at all. Loss and delay of gBest claims are
+queryables, once per selector for nodes that ask together. Time is virtual: it
+stands still while messages flow and jumps to the next timer when the bus is
+quiet, so a silent node (a frozen agent) times out as it would, in no wall time
+at all. Loss and delay of gBest claims are
 the agents' own edges' (agents/sharing.py), seeded, as in every mode.
 """
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, matches
+from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, hand_replies, matches
 
 # key, payload, now: where a recorder or a test listens to every put
 Tap = Callable[[str, bytes, float], None]
@@ -32,13 +33,25 @@ class MemoryBus:
         self.dead: set[int] = set()  # ids of nodes that no longer run (killed or frozen)
         self._owned: dict[int, set[str]] = {}  # node id -> the tokens it declared
         self._handlers: dict[str, list[tuple[Node, Handler]]] = {}  # concrete key -> who hears it
-        self._routes = [(n, list(n.routes().items())) for n in self.nodes]
+        # Routes indexed once: concrete expressions by key, the few wildcard ones (a
+        # process's claim subscriber, the world's commands) scanned, so finding who
+        # hears a new key costs no scan of every node.
+        self._exact: dict[str, list[tuple[int, Node, Handler]]] = {}
+        self._wild: list[tuple[int, str, Node, Handler]] = []
+        for rank, (n, expr, h) in enumerate((m, e, h) for m in self.nodes for e, h in m.routes().items()):
+            if "*" in expr:
+                self._wild.append((rank, expr, n, h))
+            else:
+                self._exact.setdefault(expr, []).append((rank, n, h))
+        self._watch = [(n, ws) for n in self.nodes if (ws := n.watches())]
+        self._answers = [(n, list(n.answers().items())) for n in self.nodes]
 
     # --- driving ------------------------------------------------------------------
     def run(self, until: Callable[[], bool] | None = None) -> None:
         """Start every node, then deliver until every node is finished (or `until`)."""
-        for n in self.nodes:
-            self._apply(n, n.start(self.now))
+        # Started together, so their gets are made once per selector (as one process's
+        # nodes share one get over Zenoh) and not answered by every node for every node.
+        self._apply_many([(n, n.start(self.now)) for n in self.nodes])
         self.pump(until)
 
     def pump(self, until: Callable[[], bool] | None = None) -> None:
@@ -100,45 +113,59 @@ class MemoryBus:
         return [n for n in self.nodes if id(n) not in self.dead]
 
     def _apply(self, node: Node, outs: list[Output], force: bool = False) -> None:
-        if id(node) in self.dead and not force:
-            return
-        for o in outs:
-            if isinstance(o, Put):
-                self.queue.append((node, o))
-            elif isinstance(o, Token):
-                owned = self._owned.setdefault(id(node), set())
-                if o.alive and o.key not in self.tokens:
-                    self.tokens.add(o.key)
-                    owned.add(o.key)
-                    self.queue.append((node, Alive(o.key, True)))
-                elif not o.alive and o.key in self.tokens:
-                    self.tokens.discard(o.key)
-                    owned.discard(o.key)
-                    self.queue.append((node, Alive(o.key, False)))
-            elif isinstance(o, Get):
-                self._get(node, o)
+        self._apply_many([(node, outs)], force)
 
-    def _get(self, node: Node, get: Get) -> None:
-        for n in self._live():
-            for expr, answer in n.answers().items():
-                if matches(get.selector, expr):
-                    for p in answer():
-                        node.on_reply(get.selector, p.key, p.payload, self.now)
-        self._apply(node, node.on_reply_done(get.selector, self.now))
+    def _apply_many(self, batch: list[tuple[Node, list[Output]]], force: bool = False) -> None:
+        """Carry out nodes' outputs in order; their gets are answered after the round's
+        puts and tokens, once per selector for every node that asked it."""
+        while batch:
+            asked: dict[str, list[tuple[Node, Get]]] = {}
+            for node, outs in batch:
+                if id(node) in self.dead and not force:
+                    continue
+                for o in outs:
+                    if isinstance(o, Put):
+                        self.queue.append((node, o))
+                    elif isinstance(o, Token):
+                        self._token(node, o)
+                    elif isinstance(o, Get):
+                        asked.setdefault(o.selector, []).append((node, o))
+            batch, force = [], False
+            for selector, askers in asked.items():
+                batch += hand_replies(selector, askers, self._answer(selector), self.now)
+
+    def _token(self, node: Node, o: Token) -> None:
+        owned = self._owned.setdefault(id(node), set())
+        if o.alive and o.key not in self.tokens:
+            self.tokens.add(o.key)
+            owned.add(o.key)
+            self.queue.append((node, Alive(o.key, True)))
+        elif not o.alive and o.key in self.tokens:
+            self.tokens.discard(o.key)
+            owned.discard(o.key)
+            self.queue.append((node, Alive(o.key, False)))
+
+    def _answer(self, selector: str) -> list[tuple[str, bytes]]:
+        return [(p.key, p.payload) for n, answers in self._answers if id(n) not in self.dead
+                for expr, answer in answers if matches(selector, expr) for p in answer()]
+
+    def _hearers(self, key: str) -> list[tuple[Node, Handler]]:
+        hs = self._handlers.get(key)
+        if hs is None:
+            found = self._exact.get(key, []) + [(r, n, h) for r, e, n, h in self._wild if matches(e, key)]
+            found.sort(key=lambda t: t[0])  # in the order the nodes were given
+            hs = self._handlers[key] = [(n, h) for _, n, h in found]
+        return hs
 
     def _deliver(self, sender: Node | None, item: Put | Alive) -> None:
         if isinstance(item, Put):
             self.puts += 1
             if self.tap is not None:
                 self.tap(item.key, item.payload, self.now)
-            hs = self._handlers.get(item.key)
-            if hs is None:
-                hs = self._handlers[item.key] = [(n, h) for n, routes in self._routes for expr, h in routes
-                                                 if matches(expr, item.key)]
-            for n, h in hs:
+            for n, h in self._hearers(item.key):
                 if id(n) not in self.dead:
                     self._apply(n, h(item.key, item.payload, self.now))
         else:
-            for n in self._live():
-                if any(matches(expr, item.key) for expr in n.watches()):
+            for n, watches in self._watch:
+                if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):
                     self._apply(n, n.on_alive(item, self.now))

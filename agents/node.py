@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 from agents import keys
@@ -61,14 +62,28 @@ def decode_claim(drops: Drops, key: str, payload: bytes, limits: Limits) -> GBes
     return msg
 
 
+@dataclass
+class Peers:
+    """The agents' liveliness tokens as one process hears them: one watcher per
+    process instead of every hosted agent hearing every token."""
+
+    alive: set[str] = field(default_factory=set)
+    lost: dict[str, int] = field(default_factory=dict)  # token -> times lost while watched
+
+    def count(self, own: str) -> tuple[int, int]:
+        """(peers alive, peers lost) as the agent whose token is `own` sees them."""
+        return len(self.alive) - (own in self.alive), sum(self.lost.values()) - self.lost.get(own, 0)
+
+
 class AgentNode(NodeBase):
     def __init__(self, cfg: AgentConfig, stay: bool = False, shared: Drops | None = None,
                  sight: SharedSight | None = None, batch: ClaimBatch | None = None,
-                 members: int = 0) -> None:
+                 members: int = 0, peers: Peers | None = None, watch: bool = True) -> None:
         """`shared`: a host's one Drops, reported by its first agent (so sums stay true);
         `sight`: the frame view a host's agents share (agents/sight.py); `batch`: their one
         claim inbox, filled by the agent given `members` (how many agents share it), the
-        only one of them that subscribes to claims."""
+        only one of them that subscribes to claims; `peers`: their one view of who is
+        alive, kept by the agent given `watch`."""
         self.cfg = cfg
         self.robot = cfg.robot
         self.core = AgentCore(cfg, sight=sight)
@@ -80,8 +95,8 @@ class AgentNode(NodeBase):
         self.stay = stay  # keep running after the world announces the end of the run
         self.generation = 1  # how many agents for this robot have run, as the swarm remembers it
         self.gbest_at_join = 0
-        self.peers: set[str] = set()
-        self.peers_lost = 0
+        self.peers = peers if peers is not None else Peers()
+        self.watch = watch
         self.replayed = 0
         self.last = (-1, -1, float("-inf"))  # (epoch, seq, stamp) of the newest frame taken
         self.votes: dict[tuple[int, int], GBest] = {}  # (answering robot, target) -> its claim
@@ -98,7 +113,7 @@ class AgentNode(NodeBase):
         return routes
 
     def watches(self) -> list[str]:
-        return [keys.ALIVE_AGENTS]
+        return [keys.ALIVE_AGENTS] if self.watch else []
 
     def answers(self) -> dict[str, Callable[[], list[Put]]]:
         # Replies on our own keys, not the query's (a wildcard the router's access
@@ -107,7 +122,9 @@ class AgentNode(NodeBase):
                 keys.stats_key(keys.ROLE_AGENT, self.robot): lambda: [self._stats_put()]}
 
     def start(self, now: float) -> list[Output]:
-        return [Get(keys.KNOWN_ALL, GBEST_FETCH_TIMEOUT), Get(STATS_OWN, GBEST_FETCH_TIMEOUT)]
+        # Of the stats replies only our own robot's is ours (the generation before us).
+        return [Get(keys.KNOWN_ALL, GBEST_FETCH_TIMEOUT),
+                Get(STATS_OWN, GBEST_FETCH_TIMEOUT, keys.stats_key(keys.ROLE_AGENT, self.robot))]
 
     def on_reply(self, selector: str, key: str, payload: bytes, now: float) -> None:
         if selector == keys.KNOWN_ALL:
@@ -116,7 +133,7 @@ class AgentNode(NodeBase):
             except ValueError:
                 self.drops.add(key, "not a robot's known key")
                 return
-            claim = self.drops.decode(key, payload, GBest.decode, self.cfg.limits)
+            claim = decode_shared(self.drops, key, payload, GBest, self.cfg.limits)
             if claim is not None and voter != self.robot:
                 self.votes.setdefault((voter, claim.target), claim)  # a second answer is no second vote
         elif selector == STATS_OWN and key == keys.stats_key(keys.ROLE_AGENT, self.robot):
@@ -137,14 +154,16 @@ class AgentNode(NodeBase):
         return [Token(keys.alive_key(keys.ROLE_AGENT, self.robot), True)]
 
     def on_alive(self, event: Alive, now: float) -> list[Output]:
-        if event.key == keys.alive_key(keys.ROLE_AGENT, self.robot) or self.ended:
+        if self.ended:
             return []  # once the run is over, peers leaving are no loss
+        peers = self.peers
         if event.alive:
-            self.peers.add(event.key)
-        elif event.key in self.peers:
-            self.peers.discard(event.key)
-            self.peers_lost += 1
-            log.warning("peer %s lost", event.key)
+            peers.alive.add(event.key)
+        elif event.key in peers.alive:
+            peers.alive.discard(event.key)
+            peers.lost[event.key] = peers.lost.get(event.key, 0) + 1
+            if event.key != keys.alive_key(keys.ROLE_AGENT, self.robot):
+                log.warning("peer %s lost", event.key)
         return []
 
     def wake_at(self) -> float:
@@ -227,9 +246,10 @@ class AgentNode(NodeBase):
 
     def stats(self) -> Stats:
         core = self.core
+        alive, lost = self.peers.count(keys.alive_key(keys.ROLE_AGENT, self.robot))
         figures = {"steps": core.steps, "stale_frames": core.stale_frames, "replayed_frames": self.replayed,
                    "generation": self.generation, "gbest_at_join": self.gbest_at_join,
-                   "peers_alive": len(self.peers), "peers_lost": self.peers_lost,
+                   "peers_alive": alive, "peers_lost": lost,
                    "claims_rejected": core.claims_rejected, **self.edge.figures()}
         return Stats(self.name, dict(self.drops.counts) if self.report_drops else {},
                      {k: float(v) for k, v in figures.items()})

@@ -41,10 +41,13 @@ class Token:
 @dataclass(frozen=True)
 class Get:
     """Ask every queryable on `selector`; replies come back through `Node.on_reply`,
-    then `Node.on_reply_done` once the get is over (after `timeout` s at most)."""
+    then `Node.on_reply_done` once the get is over (after `timeout` s at most).
+    `mine`: only the reply on this key is the node's; a runner making one get for
+    the nodes of a process hands each only its own instead of every reply."""
 
     selector: str
     timeout: float
+    mine: str = ""
 
 
 @dataclass(frozen=True)
@@ -176,3 +179,21 @@ class Drops:
         except BadMessage as exc:
             self.add(key, str(exc))
             return None
+
+
+def hand_replies(selector: str, askers: list[tuple[Node, Get]], replies: list[tuple[str, bytes]],
+                 now: float) -> list[tuple[Node, list[Output]]]:
+    """One get's replies to every node that asked it (one get serves a process's
+    nodes): each reply to the nodes that want every reply and to those whose `mine`
+    it is, in reply order; then each asker's `on_reply_done`, in asking order."""
+    everyone = [n for n, g in askers if not g.mine]
+    own: dict[str, list[Node]] = {}
+    for n, g in askers:
+        if g.mine:
+            own.setdefault(g.mine, []).append(n)
+    for key, payload in replies:
+        for n in own.get(key, ()):
+            n.on_reply(selector, key, payload, now)
+        for n in everyone:
+            n.on_reply(selector, key, payload, now)
+    return [(n, n.on_reply_done(selector, now)) for n, _ in askers]

@@ -22,7 +22,7 @@ import zenoh
 
 from agents.bus import Stop, fetch, session_for
 from agents.config import ZenohConfig
-from agents.runtime import Alive, Get, Handler, Link, Node, Output, Put, Token
+from agents.runtime import Alive, Get, Handler, Link, Node, Output, Put, Token, hand_replies
 
 log = logging.getLogger(__name__)
 
@@ -142,10 +142,10 @@ class ZenohRunner:
         return bool(list(info.routers_zid())) or (self.zcfg.mode == "peer" and bool(list(info.peers_zid())))
 
     def _apply_all(self, s: zenoh.Session, outs: list[tuple[Node, list[Output]]], gets: bool = True) -> None:
-        """Carry out the outputs; gets asked by several nodes are made once."""
+        """Carry out the outputs; gets asked by several nodes are made once, each reply
+        handed to the nodes it is for (agents.runtime.hand_replies)."""
         while outs:
-            asked: dict[str, list[Node]] = {}
-            timeout: dict[str, float] = {}
+            asked: dict[str, list[tuple[Node, Get]]] = {}
             for node, out in outs:
                 for o in out:
                     if isinstance(o, Put):
@@ -153,17 +153,13 @@ class ZenohRunner:
                     elif isinstance(o, Token):
                         self._token(s, o)
                     elif isinstance(o, Get) and gets:
-                        asked.setdefault(o.selector, []).append(node)
-                        timeout[o.selector] = max(timeout.get(o.selector, 0.0), o.timeout)
+                        asked.setdefault(o.selector, []).append((node, o))
             outs = []
-            for selector, nodes in asked.items():
-                replies = fetch(s, selector, timeout[selector])
+            for selector, askers in asked.items():
+                replies = fetch(s, selector, max(g.timeout for _, g in askers))
                 now = time.monotonic()
                 with self.lock:
-                    for n in nodes:
-                        for key, payload in replies:
-                            n.on_reply(selector, key, payload, now)
-                        outs.append((n, n.on_reply_done(selector, now)))
+                    outs += hand_replies(selector, askers, replies, now)
 
     def _put(self, s: zenoh.Session, p: Put) -> None:
         pub = self.pubs.get(p.key)

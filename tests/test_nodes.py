@@ -34,7 +34,8 @@ def agent(robot: int = 0, **kw: object) -> AgentNode:
 
 
 def joined(a: AgentNode) -> AgentNode:
-    assert a.start(0.0) == [Get(keys.KNOWN_ALL, 0.5), Get(keys.stats_key("agent", "*"), 0.5)]
+    own = keys.stats_key("agent", 0)  # of the stats replies, only this one is the agent's
+    assert a.start(0.0) == [Get(keys.KNOWN_ALL, 0.5), Get(keys.stats_key("agent", "*"), 0.5, own)]
     assert a.on_reply_done(keys.KNOWN_ALL, 0.0) == []
     assert a.on_reply_done(keys.stats_key("agent", "*"), 0.0) == [Token(keys.alive_key("agent", 0), True)]
     return a
