@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from agents import const, laws
 from agents.claims import ClaimRules, check_claim, consensus
 from agents.config import AgentConfig
-from agents.controllers import Controller, Observation, Range, make_controller
+from agents.controllers import Controller, Decision, Observation, Range, make_controller
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
 from agents.sharing import Ready
 from agents.sight import SharedSight
@@ -135,6 +135,12 @@ class AgentCore:
 
     def on_frame(self, frame: Frame) -> Outbox:
         """A command for every frame: the world in lockstep waits for it."""
+        got = self.observe(frame)
+        return got if isinstance(got, Outbox) else self.act(frame, self.controller.step(got))
+
+    def observe(self, frame: Frame) -> Observation | Outbox:
+        """What the controller is to decide on for this frame; the command already
+        when there is nothing to decide (our own pose unknown)."""
         self.centres = {t.target: (t.x, t.y) for t in frame.targets}
         view = self.sight.see(frame)
         self.newest = frame.stamp
@@ -157,7 +163,10 @@ class AgentCore:
                           bool(self.sensors and self.sensors.reflex),
                           (self.cfg.limits.width, self.cfg.limits.height))
         self.heard = []
-        d = self.controller.step(obs)
+        return obs
+
+    def act(self, frame: Frame, d: Decision) -> Outbox:
+        """The controller's decision for this frame as a command (and claim)."""
         claim = d.claim
         if claim is not None:
             claim = replace(claim, step=frame.seq)  # the step rule (agents/sharing.py) keys on it

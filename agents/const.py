@@ -101,6 +101,10 @@ ROUTER_ACCEPT_PENDING: Final = 2000
 # A frame of 1000 robots is ~45 KB; larger payloads are dropped at the receiving link.
 MAX_MESSAGE_SIZE: Final = 1 << 20  # bytes
 
+# Agents a process must host before their paper controllers step together as arrays
+# (agents/together.py): below it numpy's cost per call outweighs the batch (bench/scale.py).
+STEP_TOGETHER_MIN: Final = 64  # agents
+
 # --- Deployment (swarm up) ---------------------------------------------------
 RESTART_BACKOFF_FIRST: Final = 0.2  # s wall, delay before restarting a process that died
 RESTART_BACKOFF_MAX: Final = 10.0  # s wall, the delay doubles per quick death up to this

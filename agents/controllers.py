@@ -10,6 +10,7 @@ for the callers that import them from this module.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -23,7 +24,7 @@ from agents.protocol import STOP, Controller, Decision, Observation, Range
 from agents.registry import make_controller
 from agents.steering import Drift, ObstacleMemory, free_heading, settle
 
-__all__ = ["STOP", "Controller", "Decision", "Observation", "PaperController", "Range", "make_controller"]
+__all__ = ["STOP", "Controller", "Decision", "Observation", "PaperController", "Plan", "Range", "make_controller"]
 
 ROBOT_LOOKAHEAD = 20.0  # cm, how far ahead a robot in the way counts
 
@@ -35,6 +36,22 @@ def target_of(targets: tuple[Target, ...], p: Vec) -> tuple[Target, float] | Non
         return None
     tid, d = found
     return next(t for t in targets if t.target == tid), d
+
+
+@dataclass
+class Plan:
+    """What a sampling has settled before rand(*) is drawn (PaperController.plan)."""
+
+    p: Vec
+    pb: Vec  # pBest
+    gb: Vec  # gBest, or pBest when that is better
+    d: float  # cm to the target's centre
+    theta_t: float  # rad, the target's bearing
+    target: int
+    claim: GBest | None
+    robots: list[Vec]  # the other robots in sight
+    theta: float  # rad, the robot's heading
+    stamp: float  # s
 
 
 class PaperController:
@@ -63,9 +80,26 @@ class PaperController:
         self.drift = Drift()
 
     def step(self, obs: Observation) -> Decision:
+        plan = self.plan(obs)
+        if isinstance(plan, Decision):
+            return plan
+        theta = obs.pose.theta
+        v = self._draw(plan.p, plan.pb, plan.gb)
+        for _ in range(self.cfg.resample):
+            if not self.blocked(plan, self._direction(v, theta)):
+                break
+            v = self._draw(plan.p, plan.pb, plan.gb)
+        return self.finish(plan, v, self._direction(v, theta))  # Eq. (5)
+
+    # The step in three parts, so agents/vecpaper.py can do the middle one (the draws)
+    # and the end for many controllers at once with the same arithmetic.
+    def plan(self, obs: Observation) -> Decision | Plan:
+        """Sense, choose the target, update pBest and the claim; a decision already
+        when there is nothing to draw for (no target, or inside the target area)."""
         cfg, pose = self.cfg, obs.pose
         p: Vec = (pose.x, pose.y)
-        self.memory.sense(pose, obs.sensors, obs.stamp, obs.others)
+        if self.memory.points or obs.sensors:
+            self.memory.sense(pose, obs.sensors, obs.stamp, obs.others)
         found = target_of(obs.targets, p)
         if found is None:
             return STOP
@@ -87,32 +121,33 @@ class PaperController:
             self.velocity = (0.0, 0.0)
             left, right = settle(obs, centre, cfg)
             return Decision(left, right, tgt.target, claim, p)
+        # Eq. (4): the target's bearing
+        return Plan(p, pb, gb, d, laws.bearing(p, centre), tgt.target, claim, [(r.x, r.y) for r in obs.others],
+                    pose.theta, obs.stamp)
 
-        theta_t = laws.bearing(p, centre)  # Eq. (4)
-        robots = [(r.x, r.y) for r in obs.others]
+    def blocked(self, plan: Plan, direction: float) -> bool:
+        # Walls and obstacles from memory; robots from their known positions.
+        # Robots are seen further ahead than the sensors reach, so the robot steps
+        # aside before its reflex fires (a queue of reflexes is a deadlock).
+        return self.memory.blocked(plan.p, direction, self.cfg.lookahead) or laws.corridor_blocked(
+            plan.p, direction, plan.robots, ROBOT_DIAMETER + 1.0, ROBOT_LOOKAHEAD)
+
+    def finish(self, plan: Plan, v: Vec, heading: float) -> Decision:
+        """From the drawn velocity and its heading to the wheels."""
+        cfg = self.cfg
 
         def blocked(direction: float) -> bool:
-            # Walls and obstacles from memory; robots from their known positions.
-            # Robots are seen further ahead than the sensors reach, so the robot steps
-            # aside before its reflex fires (a queue of reflexes is a deadlock).
-            return self.memory.blocked(p, direction, cfg.lookahead) or laws.corridor_blocked(
-                p, direction, robots, ROBOT_DIAMETER + 1.0, ROBOT_LOOKAHEAD)
+            return self.blocked(plan, direction)
 
-        v = self._draw(p, pb, gb)
-        for _ in range(cfg.resample):
-            if not blocked(self._direction(v, pose.theta)):
-                break
-            v = self._draw(p, pb, gb)
-        heading = self._direction(v, pose.theta)  # Eq. (5)
-        if self.drift.active or self.memory.blocked(p, heading, cfg.lookahead):
+        if self.drift.active or self.memory.blocked(plan.p, heading, cfg.lookahead):
             # A sensed obstacle is in the way: drift round it towards the target.
-            heading = self.drift.heading(theta_t, d, blocked, obs.stamp)
+            heading = self.drift.heading(plan.theta_t, plan.d, blocked, plan.stamp)
         elif blocked(heading):  # only robots in the way: step aside
             heading = free_heading(heading, blocked) or laws.wrap(heading + math.pi)
         v = laws.clamp_norm(v, cfg.v_max)
-        self.velocity = laws.rotate(v, laws.error_angle(theta_t, heading))  # Eq. (3)
-        left, right = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-        return Decision(left, right, tgt.target, claim, laws.pso_position(p, v, cfg.sample_time))
+        self.velocity = laws.rotate(v, laws.error_angle(plan.theta_t, heading))  # Eq. (3)
+        left, right = laws.steer(plan.theta, heading, cfg.v_max, cfg.steer_gain)
+        return Decision(left, right, plan.target, plan.claim, laws.pso_position(plan.p, v, cfg.sample_time))
 
     def _draw(self, p: Vec, pb: Vec, gb: Vec) -> Vec:
         r = self.rng.random(4).tolist()

@@ -15,6 +15,7 @@ from agents.config import AgentConfig
 from agents.node import AgentNode
 from agents.runtime import Drops, Node
 from agents.sharing import ClaimBatch
+from agents.together import StepGroup, can_step_together
 from agents.zrunner import ZenohRunner
 
 
@@ -32,9 +33,10 @@ def parse_ids(text: str) -> list[int]:
     return sorted(out)
 
 
-def hosted(cfgs: list[AgentConfig], stay: bool = False) -> list[AgentNode]:
+def hosted(cfgs: list[AgentConfig], stay: bool = False, together: bool = True) -> list[AgentNode]:
     """One node per robot; the process's drop counts, frame view, claim inbox and view
-    of its peers are shared (the drops reported by the first agent)."""
+    of its peers are shared (the drops reported by the first agent), and, `together`,
+    paper controllers step all at once (agents/together.py)."""
     if not cfgs:
         raise ValueError("no robots to host")
     sight = shared_sight(cfgs[0])  # one frame view and pose history for every hosted agent
@@ -42,7 +44,12 @@ def hosted(cfgs: list[AgentConfig], stay: bool = False) -> list[AgentNode]:
     first = AgentNode(cfgs[0], stay, sight=sight, batch=batch, members=len(cfgs) if batch else 0)
     shared: Drops = first.drops
     # One liveliness watcher, the first agent, counts peers for them all.
-    return [first, *(AgentNode(c, stay, shared, sight, batch, peers=first.peers, watch=False) for c in cfgs[1:])]
+    nodes = [first, *(AgentNode(c, stay, shared, sight, batch, peers=first.peers, watch=False) for c in cfgs[1:])]
+    if together and can_step_together(nodes):
+        group = StepGroup(nodes)
+        for n in nodes:
+            n.group = group
+    return nodes
 
 
 def shares_claims(cfgs: list[AgentConfig]) -> bool:

@@ -13,16 +13,19 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from agents import keys
-from agents.agent import AgentCore
+from agents.agent import AgentCore, Outbox
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
 from agents.messages import BadMessage, Frame, GBest, Limits, RunEnd, SensorReport, Stats
 from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
 from agents.sharing import ClaimBatch, Edge
 from agents.sight import SharedSight
+
+if TYPE_CHECKING:
+    from agents.together import StepGroup
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +100,7 @@ class AgentNode(NodeBase):
         self.gbest_at_join = 0
         self.peers = peers if peers is not None else Peers()
         self.watch = watch
+        self.group: StepGroup | None = None  # the process's agents answering frames together (agents/host.py)
         self.replayed = 0
         self.last = (-1, -1, float("-inf"))  # (epoch, seq, stamp) of the newest frame taken
         self.votes: dict[tuple[int, int], GBest] = {}  # (answering robot, target) -> its claim
@@ -182,13 +186,20 @@ class AgentNode(NodeBase):
 
     # --- handlers -----------------------------------------------------------------
     def _frame(self, key: str, payload: bytes, now: float) -> list[Output]:
+        if self.group is not None:
+            return self.group.frame(self, key, payload)
+        frame = self.accept(key, payload)
+        return [] if frame is None else self.answer(self.core.on_frame(frame))
+
+    def accept(self, key: str, payload: bytes) -> Frame | None:
+        """The frame if it is one to answer, with the claims due by it taken."""
         frame = decode_shared(self.drops, key, payload, Frame, self.cfg.limits)
         if frame is None:
-            return []
+            return None
         if not frame.advances(*self.last):
             self.replayed += 1  # a replay (or a duplicate): answering it would act twice
             self.drops.add(key, "frame does not advance on the last one (a replay?)")
-            return []
+            return None
         if frame.epoch != self.last[0] and self.last[0] >= 0:
             self.edge.new_epoch(frame.epoch)  # the pose source restarted: its steps count afresh
         self.last = (frame.epoch, frame.seq, frame.stamp)
@@ -199,7 +210,9 @@ class AgentNode(NodeBase):
         elif not self.core.on_batch(ready):
             for claim in ready.others(self.robot):
                 self._take(claim)
-        out = self.core.on_frame(frame)
+        return frame
+
+    def answer(self, out: Outbox) -> list[Output]:
         puts: list[Output] = []
         if out.claim is not None:
             # Before the command: the world's next frame then follows it on every link.

@@ -28,11 +28,12 @@ from world.sim import Arena
 Tap = Callable[[str, bytes, int], None]
 
 
-def swarm_nodes(sc: Scenario) -> tuple[WorldNode, list[AgentNode]]:
-    """The world and every robot's agent of a scenario, ready for a bus."""
+def swarm_nodes(sc: Scenario, together: bool = True) -> tuple[WorldNode, list[AgentNode]]:
+    """The world and every robot's agent of a scenario, ready for a bus (`together`:
+    their controllers stepped at once, agents/together.py)."""
     world = WorldNode(sc, WorldOptions())
     cfgs = [AgentConfig(i, sc.seed, sc.limits, sc.controller, sharing=sc.sharing) for i in range(sc.robots)]
-    return world, hosted(cfgs) if cfgs else []
+    return world, hosted(cfgs, together=together) if cfgs else []
 
 
 def run_local(sc: Scenario, out: Path | None = None, tap: Tap | None = None) -> tuple[dict[str, Any], Arena]:

@@ -1,0 +1,211 @@
+"""The paper controller stepped for many agents at once, to the bit what each one's
+`PaperController.step` gives.
+
+A process hosting hundreds of agents (in-process runs, `swarm agent --ids`) steps
+their controllers together (agents/together.py). Each keeps its own state and its
+own rand(*) stream. What is per agent and cheap stays the scalar code: sensing,
+the target, pBest and the claim, settling in the target area (`plan`), and the
+drift round a sensed obstacle (`finish`). The costly middle is done as arrays:
+the rand(*) draws, drawing again while the way is blocked, the corridor tests
+against the robots in sight and remembered obstacle points, the step aside, the
+velocity update and the wheels.
+
+Same bits, not just close: the arithmetic is elementwise in the order agents/laws.py
+writes it, and every transcendental function is `math`'s, applied per element
+(numpy's atan2 and hypot differ from it in the last bit on this machine's AVX-512
+paths). tests/test_vecpaper.py runs the five paper scenarios both ways.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from agents.const import ROBOT_DIAMETER, WHEEL_BASE
+from agents.controllers import ROBOT_LOOKAHEAD, Decision, Observation, PaperController, Plan
+from agents.steering import HEADING_STEP, ObstacleMemory
+
+DRAWS = 16  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
+TWO_PI = 2 * math.pi
+# free_heading's tries in its order: +1, -1, +2, -2, ... steps, up to half a turn
+_TURNS = int(math.pi / HEADING_STEP + 1e-9)
+TRIES = np.array([float(sign * k) for k in range(1, _TURNS + 1) for sign in (1, -1)]) * HEADING_STEP
+
+
+def each(f: Callable[..., float], *cols: np.ndarray) -> np.ndarray:
+    """`f` of every element (of every column), as `math` computes it."""
+    return np.fromiter(map(f, *(c.tolist() for c in cols)), float, len(cols[0]))
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    return (a + math.pi) % TWO_PI - math.pi  # laws.wrap, the same remainder
+
+
+class Points:
+    """Per agent, a run of points its corridor test looks at (robots or obstacle points)."""
+
+    def __init__(self, runs: list[list[tuple[float, float]]], half: np.ndarray, length: float) -> None:
+        self.count = np.fromiter(map(len, runs), np.int64, len(runs))
+        self.start = np.cumsum(self.count) - self.count
+        flat = [q for run in runs for q in run]
+        self.xy = np.array(flat, dtype=float).reshape(len(flat), 2)
+        self.half = np.repeat(half, self.count)  # cm, half-width of the strip per point
+        self.length = length  # cm ahead
+
+    def hits(self, p: np.ndarray, q: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Per query (agent q, direction cos c, sin s): a point in its strip
+        (laws.corridor_blocked)."""
+        out = np.zeros(len(q), dtype=bool)
+        cnt = self.count[q]
+        total = int(cnt.sum())
+        if total == 0:
+            return out
+        rep = np.repeat(np.arange(len(q)), cnt)
+        pos = np.repeat(self.start[q] - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+        at = p[q][rep]
+        dx, dy = self.xy[pos, 0] - at[:, 0], self.xy[pos, 1] - at[:, 1]
+        cc, ss = c[rep], s[rep]
+        along = dx * cc + dy * ss
+        hit = (along > 0.0) & (along < self.length) & (np.abs(dy * cc - dx * ss) < self.half[pos])
+        out[rep[hit]] = True
+        return out
+
+
+class Corridors:
+    """`PaperController.blocked` for many (agent, direction) queries at once."""
+
+    def __init__(self, p: np.ndarray, plans: list[Plan], memories: list[ObstacleMemory], lookahead: float) -> None:
+        self.p = p
+        self.robots = Points([pl.robots for pl in plans], np.full(len(plans), ROBOT_DIAMETER + 1.0),
+                             ROBOT_LOOKAHEAD)
+        self.memory = Points([[(x, y) for x, y, _ in m.points] for m in memories],
+                             np.array([m.width for m in memories]), lookahead)
+
+    def blocked(self, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        c, s = each(math.cos, direction), each(math.sin, direction)
+        return self.memory.hits(self.p, q, c, s) | self.robots.hits(self.p, q, c, s)
+
+
+class PaperBatch:
+    """The controllers of a process's agents (same config), stepped together."""
+
+    def __init__(self, ctrls: list[PaperController]) -> None:
+        if not ctrls or any(type(c) is not PaperController or c.cfg != ctrls[0].cfg for c in ctrls):
+            raise ValueError("a batch is of paper controllers with one config")
+        self.ctrls = ctrls
+        self.cfg = ctrls[0].cfg
+        self.buf = np.zeros((len(ctrls), 4 * DRAWS))  # each row: the next values of one generator
+        self.at = np.full(len(ctrls), 4 * DRAWS)  # next unread column per row (at the end: refill)
+        self.finished = {"arrays": 0, "alone": 0}  # decisions past the draws, by which end
+
+    def step(self, rows: list[int], obss: list[Observation]) -> list[Decision]:
+        """What `self.ctrls[r].step(obs)` gives for each row and its observation."""
+        out: list[Decision | None] = [None] * len(rows)
+        plans: list[Plan] = []
+        where: list[int] = []
+        for k, (r, obs) in enumerate(zip(rows, obss, strict=True)):
+            got = self.ctrls[r].plan(obs)
+            if isinstance(got, Decision):
+                out[k] = got
+            else:
+                plans.append(got)
+                where.append(k)
+        if plans:
+            for k, d in zip(where, self._draw_and_finish(np.array([rows[k] for k in where]), plans), strict=True):
+                out[k] = d
+        assert all(d is not None for d in out)
+        return out  # type: ignore[return-value]
+
+    def _draw(self, rows: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
+              vel: np.ndarray) -> np.ndarray:
+        """Eq. (6) with each row's next four rand(*) values (laws.pso_velocity)."""
+        width = 4 * DRAWS
+        for r in rows[self.at[rows] >= width].tolist():
+            self.buf[r] = self.ctrls[r].rng.random(width)  # what DRAWS calls of random(4) give
+            self.at[r] = 0
+        rnd = self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4)]
+        self.at[rows] += 4
+        w, c1, c2 = self.cfg.w, self.cfg.c1, self.cfg.c2
+        x = w * vel[:, 0] + c1 * rnd[:, 0] * (pb[:, 0] - p[:, 0]) + c2 * rnd[:, 2] * (gb[:, 0] - p[:, 0])
+        y = w * vel[:, 1] + c1 * rnd[:, 1] * (pb[:, 1] - p[:, 1]) + c2 * rnd[:, 3] * (gb[:, 1] - p[:, 1])
+        return np.stack([x, y], axis=1)
+
+    @staticmethod
+    def _direction(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        n = each(math.hypot, v[:, 0], v[:, 1])
+        return np.where(n > 1e-9, each(math.atan2, v[:, 1], v[:, 0]), fallback)
+
+    def _draw_and_finish(self, rows: np.ndarray, plans: list[Plan]) -> list[Decision]:
+        cfg, ctrls = self.cfg, [self.ctrls[r] for r in rows.tolist()]
+        m = len(plans)
+        p = np.array([pl.p for pl in plans], dtype=float)
+        pb = np.array([pl.pb for pl in plans], dtype=float)
+        gb = np.array([pl.gb for pl in plans], dtype=float)
+        vel = np.array([c.velocity for c in ctrls], dtype=float)
+        theta = np.array([pl.theta for pl in plans])
+        ways = Corridors(p, plans, [c.memory for c in ctrls], cfg.lookahead)
+        # PaperController.step: draw, and again while the way is blocked (cfg.resample times)
+        v = self._draw(rows, p, pb, gb, vel)
+        heading = self._direction(v, theta)
+        live = np.arange(m)
+        for _ in range(cfg.resample):
+            live = live[ways.blocked(live, heading[live])]
+            if not live.size:
+                break
+            v[live] = self._draw(rows[live], p[live], pb[live], gb[live], vel[live])
+            heading[live] = self._direction(v[live], theta[live])
+        out: list[Decision | None] = [None] * m
+        # A drift or a sensed obstacle ahead: the scalar end (few robots, near walls and obstacles)
+        alone = [k for k, c in enumerate(ctrls) if c.drift.active or (
+            c.memory.points and c.memory.blocked(plans[k].p, float(heading[k]), cfg.lookahead))]
+        for k in alone:
+            out[k] = ctrls[k].finish(plans[k], (float(v[k, 0]), float(v[k, 1])), float(heading[k]))
+        q = np.setdiff1d(np.arange(m), np.array(alone, dtype=np.int64))
+        self.finished["alone"] += len(alone)
+        self.finished["arrays"] += int(q.size)
+        if q.size:
+            self._finish(q, plans, ctrls, ways, v, heading, out)
+        assert all(d is not None for d in out)
+        return out  # type: ignore[return-value]
+
+    def _finish(self, q: np.ndarray, plans: list[Plan], ctrls: list[PaperController], ways: Corridors,
+                v: np.ndarray, heading: np.ndarray, out: list[Decision | None]) -> None:
+        """PaperController.finish without a drift: the step aside (steering.free_heading),
+        Eq. (3) and the wheels (laws.steer), for the agents at q."""
+        cfg = self.cfg
+        h = heading[q]
+        aside = ways.blocked(q, h)
+        if aside.any():
+            f = q[aside]
+            tries = h[aside][:, None] + TRIES[None, :]
+            free = ~ways.blocked(np.repeat(f, len(TRIES)), tries.ravel()).reshape(tries.shape)
+            found = wrap(tries[np.arange(len(f)), free.argmax(axis=1)])
+            # `free_heading(...) or wrap(heading + pi)`: none free, or found exactly 0.0
+            h[aside] = np.where(free.any(axis=1) & (found != 0.0), found, wrap(h[aside] + math.pi))
+        vq = v[q]
+        n = each(math.hypot, vq[:, 0], vq[:, 1])
+        over = ~((n <= cfg.v_max) | (n == 0.0))
+        vq = np.where(over[:, None], vq * cfg.v_max / np.where(over, n, 1.0)[:, None], vq)  # laws.clamp_norm
+        theta_t = np.array([plans[k].theta_t for k in q.tolist()])
+        theta = np.array([plans[k].theta for k in q.tolist()])
+        turn = wrap(theta_t - h)  # Eq. (3), laws.rotate
+        c, s = each(math.cos, turn), each(math.sin, turn)
+        vel_x, vel_y = c * vq[:, 0] - s * vq[:, 1], s * vq[:, 0] + c * vq[:, 1]
+        err = wrap(h - theta)  # laws.steer
+        ce = each(math.cos, err)
+        fwd = cfg.v_max * np.where(ce > 0.0, ce, 0.0)
+        omega = cfg.steer_gain * err
+        left, right = fwd - omega * WHEEL_BASE / 2, fwd + omega * WHEEL_BASE / 2
+        big = np.maximum(np.abs(left), np.abs(right))  # laws.clamp_wheels
+        cut = ~((big <= cfg.v_max) | (big == 0.0))
+        div = np.where(cut, big, 1.0)
+        left = np.where(cut, left * cfg.v_max / div, left)
+        right = np.where(cut, right * cfg.v_max / div, right)
+        p = np.array([plans[k].p for k in q.tolist()], dtype=float)
+        ref_x, ref_y = p[:, 0] + cfg.sample_time * vq[:, 0], p[:, 1] + cfg.sample_time * vq[:, 1]
+        for k, vx, vy, lw, rw, rx, ry in zip(q.tolist(), vel_x.tolist(), vel_y.tolist(), left.tolist(),
+                                               right.tolist(), ref_x.tolist(), ref_y.tolist(), strict=True):
+            ctrls[k].velocity = (vx, vy)
+            out[k] = Decision(lw, rw, plans[k].target, plans[k].claim, (rx, ry))

@@ -1,0 +1,55 @@
+"""The paper controllers of a process stepped together as arrays (agents/vecpaper.py)
+give the commands each one's scalar `step` gives, to the bit."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import const
+from agents.membus import MemoryBus
+from world.local import swarm_nodes
+from world.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(sc, together: bool):
+    """Every put (key, payload bytes) of an in-process run, its trail, summary and each agent's stats."""
+    world, agents = swarm_nodes(sc, together=together)
+    puts: list[tuple[str, bytes]] = []
+    MemoryBus([*agents, world], lambda k, p, _now: puts.append((k, p))).run()
+    stats = [(a.stats().figures, a.stats().dropped, sorted(a.core.gbest.items())) for a in agents]
+    summary = {k: v for k, v in (world.summary or {}).items() if k not in ("wall_time_s", "speedup")}
+    return puts, np.array(world.arena.trail), summary, stats, agents[0].group
+
+
+def _same(sc, monkeypatch):
+    alone = _run(sc, False)
+    monkeypatch.setattr(const, "STEP_TOGETHER_MIN", 2)
+    together = _run(sc, True)
+    assert alone[4] is None and together[4] is not None, "one run each way"
+    assert [k for k, _ in alone[0]] == [k for k, _ in together[0]]
+    assert alone[0] == together[0], "every command and claim, byte for byte"
+    assert np.array_equal(alone[1], together[1])
+    assert alone[2:4] == together[2:4]
+    return together[4].batch.finished
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "scenarios").glob("paper-*.toml")))
+def test_paper_scenarios_step_together_to_the_bit(monkeypatch, name):
+    sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / name), time_limit=20.0)
+    finished = _same(sc, monkeypatch)
+    assert finished["arrays"] > 100, finished
+    if "obstacles" in name:
+        assert finished["alone"] > 0, "the drift round an obstacle went through the scalar end"
+
+
+def test_a_crowd_steps_together_to_the_bit(monkeypatch):
+    """100 robots packed near home: draws again, steps aside, many neighbours."""
+    sc = dataclasses.replace(load_scenario(ROOT / "bench" / "scenarios" / "swarm-100.toml"), time_limit=6.0)
+    finished = _same(sc, monkeypatch)
+    assert finished["arrays"] > 10_000, finished
