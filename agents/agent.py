@@ -8,7 +8,7 @@ an agent cannot tell simulation from hardware or one transport from another.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import astuple, dataclass, replace
 
 from agents import const, laws
 from agents.claims import ClaimRules, check_claim, consensus
@@ -49,6 +49,8 @@ class AgentCore:
         self.rules = ClaimRules(frame_step=cfg.controller.sample_time)
         self.sight = sight or shared_sight(cfg)
         self.history = self.sight.history
+        # Whose verdicts on a frame's claims are the same as ours: this history, these rules.
+        self._verdicts = (id(self.history), astuple(self.rules))
         # cm: robots further away cannot change its decision; a controller that does not say sees all
         self.sees = getattr(self.controller, "SIGHT", math.inf)
         self.newest = -math.inf  # stamp of the newest frame this agent handled
@@ -89,7 +91,7 @@ class AgentCore:
         if self.hears_all or self.provisional or ready.latest > self.newest:
             return False
         history, rules = self.history, self.rules
-        if not ready.valid((id(history), rules), lambda c: check_claim(c, history, rules) is None):
+        if not ready.valid(self._verdicts, lambda c: check_claim(c, history, rules) is None):
             return False
         for target in ready.targets:
             best = ready.best(target, self.centres, self.robot)

@@ -43,7 +43,7 @@ def decode_shared(drops: Drops, key: str, payload: bytes, kind: type[M], limits:
     """`kind.decode(payload, limits)`, once per payload object however many agents ask;
     a bad one is counted in each asker's drops."""
     last = _LAST.get(kind)
-    if last is None or last[0] is not payload or last[1] != limits:
+    if last is None or last[0] is not payload or (last[1] is not limits and last[1] != limits):
         try:
             got: object = kind.decode(payload, limits)
         except BadMessage as exc:

@@ -167,6 +167,9 @@ class Edge:
         return [c for _, c in due]
 
 
+FOLD_IN_PYTHON = 32  # claims in a frame up to which Ready.delay_sum adds in a Python loop
+
+
 def claim_order(c: GBest) -> tuple[float, float, int, int]:
     return (c.step, c.stamp, c.robot, c.target)
 
@@ -177,7 +180,8 @@ class Ready:
 
     def __init__(self, frame: Frame, claims: list[GBest]) -> None:
         self.claims = claims
-        self.delays = np.array([frame.stamp - c.stamp for c in claims], dtype=float)
+        self.delay_list = [frame.stamp - c.stamp for c in claims]
+        self.delays = np.array(self.delay_list, dtype=float)
         self.own: dict[int, list[int]] = {}
         for i, c in enumerate(claims):
             self.own.setdefault(c.robot, []).append(i)
@@ -197,6 +201,12 @@ class Ready:
         """`start` plus the others' delays added one by one, as `deliver` adds them
         (add.accumulate is a sequential fold, so the sum is the same to the bit)."""
         mine = self.own.get(robot)
+        if len(self.claims) <= FOLD_IN_PYTHON:  # the same fold; numpy's calls cost more for a few
+            out = start
+            for i, delay in enumerate(self.delay_list):
+                if not mine or i not in mine:
+                    out += delay
+            return out
         d = np.delete(self.delays, mine) if mine else self.delays
         return float(np.add.accumulate(np.concatenate(([start], d)))[-1]) if d.size else start
 

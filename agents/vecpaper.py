@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from itertools import chain
 
 import numpy as np
 
@@ -39,6 +40,15 @@ def each(f: Callable[..., float], *cols: np.ndarray) -> np.ndarray:
     return np.fromiter(map(f, *(c.tolist() for c in cols)), float, len(cols[0]))
 
 
+def pairs(xy: list[tuple[float, float]]) -> np.ndarray:
+    """An (n, 2) array of n (x, y) tuples (np.array of tuples costs ~20x more)."""
+    return np.fromiter(chain.from_iterable(xy), float, 2 * len(xy)).reshape(len(xy), 2)
+
+
+def column(vals: list[float]) -> np.ndarray:
+    return np.fromiter(vals, float, len(vals))
+
+
 def wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % TWO_PI - math.pi  # laws.wrap, the same remainder
 
@@ -49,8 +59,7 @@ class Points:
     def __init__(self, runs: list[list[tuple[float, float]]], half: np.ndarray, length: float) -> None:
         self.count = np.fromiter(map(len, runs), np.int64, len(runs))
         self.start = np.cumsum(self.count) - self.count
-        flat = [q for run in runs for q in run]
-        self.xy = np.array(flat, dtype=float).reshape(len(flat), 2)
+        self.xy = pairs([q for run in runs for q in run])
         self.half = np.repeat(half, self.count)  # cm, half-width of the strip per point
         self.length = length  # cm ahead
 
@@ -140,11 +149,9 @@ class PaperBatch:
     def _draw_and_finish(self, rows: np.ndarray, plans: list[Plan]) -> list[Decision]:
         cfg, ctrls = self.cfg, [self.ctrls[r] for r in rows.tolist()]
         m = len(plans)
-        p = np.array([pl.p for pl in plans], dtype=float)
-        pb = np.array([pl.pb for pl in plans], dtype=float)
-        gb = np.array([pl.gb for pl in plans], dtype=float)
-        vel = np.array([c.velocity for c in ctrls], dtype=float)
-        theta = np.array([pl.theta for pl in plans])
+        p, pb, gb = pairs([pl.p for pl in plans]), pairs([pl.pb for pl in plans]), pairs([pl.gb for pl in plans])
+        vel = pairs([c.velocity for c in ctrls])
+        theta = column([pl.theta for pl in plans])
         ways = Corridors(p, plans, [c.memory for c in ctrls], cfg.lookahead)
         # PaperController.step: draw, and again while the way is blocked (cfg.resample times)
         v = self._draw(rows, p, pb, gb, vel)
@@ -188,8 +195,8 @@ class PaperBatch:
         n = each(math.hypot, vq[:, 0], vq[:, 1])
         over = ~((n <= cfg.v_max) | (n == 0.0))
         vq = np.where(over[:, None], vq * cfg.v_max / np.where(over, n, 1.0)[:, None], vq)  # laws.clamp_norm
-        theta_t = np.array([plans[k].theta_t for k in q.tolist()])
-        theta = np.array([plans[k].theta for k in q.tolist()])
+        mine = [plans[k] for k in q.tolist()]
+        theta_t, theta = column([pl.theta_t for pl in mine]), column([pl.theta for pl in mine])
         turn = wrap(theta_t - h)  # Eq. (3), laws.rotate
         c, s = each(math.cos, turn), each(math.sin, turn)
         vel_x, vel_y = c * vq[:, 0] - s * vq[:, 1], s * vq[:, 0] + c * vq[:, 1]
@@ -203,7 +210,7 @@ class PaperBatch:
         div = np.where(cut, big, 1.0)
         left = np.where(cut, left * cfg.v_max / div, left)
         right = np.where(cut, right * cfg.v_max / div, right)
-        p = np.array([plans[k].p for k in q.tolist()], dtype=float)
+        p = pairs([pl.p for pl in mine])
         ref_x, ref_y = p[:, 0] + cfg.sample_time * vq[:, 0], p[:, 1] + cfg.sample_time * vq[:, 1]
         for k, vx, vy, lw, rw, rx, ry in zip(q.tolist(), vel_x.tolist(), vel_y.tolist(), left.tolist(),
                                                right.tolist(), ref_x.tolist(), ref_y.tolist(), strict=True):
