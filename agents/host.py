@@ -13,7 +13,7 @@ from agents.agent import shared_sight
 from agents.bus import Stop
 from agents.config import AgentConfig
 from agents.node import AgentNode
-from agents.runtime import Drops, Node
+from agents.runtime import Drops, Node, calm_gc
 from agents.sharing import ClaimBatch
 from agents.together import StepGroup, can_step_together
 from agents.zrunner import ZenohRunner
@@ -66,5 +66,6 @@ def shares_claims(cfgs: list[AgentConfig]) -> bool:
 def main(cfgs: list[AgentConfig], stay: bool = False) -> int:
     nodes: list[Node] = list(hosted(cfgs, stay))
     # Session, limits and lockstep are the same for every hosted robot.
-    ZenohRunner(nodes, cfgs[0].zenoh, Stop().install()).run()
+    with calm_gc(len(nodes)):
+        ZenohRunner(nodes, cfgs[0].zenoh, Stop().install()).run()
     return 0

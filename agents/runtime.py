@@ -12,12 +12,15 @@ aioquic's (STYLE.md lesson 13).
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
+from agents.const import STEP_TOGETHER_MIN
 from agents.messages import BadMessage, Limits
 
 log = logging.getLogger(__name__)
@@ -157,6 +160,31 @@ class NodeBase:
 
     def stop(self, now: float) -> list[Output]:
         return []
+
+
+GC_YOUNG = 100_000  # allocations between young-generation collections (Python's default: 700)
+
+
+@contextmanager
+def calm_gc(robots: int) -> Iterator[None]:
+    """While a process steps many agents: the nodes, arenas and histories built so
+    far are set aside from the cyclic collector (collected once, then gc.freeze) and
+    young objects are collected less often. A step makes and drops a few objects per
+    robot, nearly all freed by reference counting, and each collection also walked
+    the long-lived heap: a third of a 5000-robot in-process step (docs/benchmarks.md
+    "Scale"). Below STEP_TOGETHER_MIN robots it is not worth the first collection."""
+    if robots < STEP_TOGETHER_MIN:
+        yield
+        return
+    old = gc.get_threshold()
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(GC_YOUNG, *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+        gc.unfreeze()
 
 
 @dataclass

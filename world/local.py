@@ -19,7 +19,7 @@ from agents.config import AgentConfig
 from agents.host import hosted
 from agents.membus import MemoryBus
 from agents.node import AgentNode
-from agents.runtime import Node
+from agents.runtime import Node, calm_gc
 from world.core import WorldNode, WorldOptions
 from world.scenario import Scenario
 from world.sim import Arena
@@ -41,7 +41,8 @@ def run_local(sc: Scenario, out: Path | None = None, tap: Tap | None = None) -> 
     nodes: list[Node] = [*agents, world]
     ns = None if tap is None else (lambda key, data, _now: tap(key, data, round(world.arena.t * 1e9)))
     wall0 = time.monotonic()
-    MemoryBus(nodes, ns).run()
+    with calm_gc(sc.robots):
+        MemoryBus(nodes, ns).run()
     wall = time.monotonic() - wall0
     assert world.summary is not None
     summary = world.summary | {"mode": "in-process", "wall_time_s": round(wall, 3),
