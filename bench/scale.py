@@ -1,6 +1,7 @@
 """Scale benchmark: 6 to 10000 robots, each figure a ratio to the numpy reference.
 
     .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000] [--split]
+    (--split: CPU per step by part, the controllers one by one and stepped together)
     .venv/bin/python bench/scale.py --flood shared|per-agent --sizes 1000,5000
 
 Per size, in this run: the reference (bench/reference.py at the same n, steps
@@ -31,9 +32,11 @@ from typing import Any
 from reference import rate  # bench/ is on the path when this file runs
 
 from agents import keys
-from agents.agent import AgentCore, shared_sight
+from agents.agent import AgentCore, Outbox, shared_sight
 from agents.config import AgentConfig
+from agents.controllers import Observation
 from agents.messages import Frame
+from agents.vecpaper import PaperBatch
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
 from world.local import run_local
@@ -93,14 +96,16 @@ def local_child(n: int) -> dict[str, Any]:
     return out
 
 
-def split(n: int, steps: int = 10) -> dict[str, float]:
+def split(n: int, steps: int = 10, together: bool = False) -> dict[str, float]:
     """CPU ms per step by part, the agents driven as world/local.py does without the
-    per-robot sensor and command messages: frame build, encode + decode, agents, world."""
+    per-robot sensor and command messages: frame build, encode + decode, agents, world.
+    `together`: the agents' controllers stepped as one batch (agents/vecpaper.py)."""
     sc = load_scenario(HERE / "scenarios" / f"swarm-{n}.toml")
     arena = make_arena(sc)
     cfgs = [AgentConfig(i, sc.seed, sc.limits, sc.controller) for i in range(n)]
     sight = shared_sight(cfgs[0])
     agents = [AgentCore(c, sight=sight) for c in cfgs]
+    batch = PaperBatch([a.controller for a in agents]) if together else None  # type: ignore[misc]
     tot = dict.fromkeys(("frame_ms", "codec_ms", "agents_ms", "claims_ms", "world_ms"), 0.0)
     for k in range(WARM + steps):
         t = [time.process_time()]
@@ -108,7 +113,14 @@ def split(n: int, steps: int = 10) -> dict[str, float]:
         t.append(time.process_time())
         frame = Frame.decode(frame.encode(), sc.limits)
         t.append(time.process_time())
-        outs = [a.on_frame(frame) for a in agents]
+        if batch is None:
+            outs = [a.on_frame(frame) for a in agents]
+        else:
+            seen = [a.observe(frame) for a in agents]
+            rows = [i for i, o in enumerate(seen) if isinstance(o, Observation)]
+            decided = dict(zip(rows, batch.step(rows, [seen[i] for i in rows]), strict=True))  # type: ignore[misc]
+            outs = [o if isinstance(o, Outbox) else a.act(frame, decided[i])
+                    for i, (a, o) in enumerate(zip(agents, seen, strict=True))]
         t.append(time.process_time())
         for o in outs:
             if o.claim is not None:
@@ -191,7 +203,8 @@ def main() -> None:
         return
     if a.split:
         for n in [int(x) for x in a.sizes.split(",")]:
-            print(json.dumps({"robots": n, **split(n)}), flush=True)
+            for together in (False, True):
+                print(json.dumps({"robots": n, "together": together, **split(n, together=together)}), flush=True)
         return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -236,3 +236,26 @@ def test_a_checkpoint_replays_to_the_same_arena_and_survives_a_cut_line_and_anot
     assert Checkpoint(path, sc).resume().arena.k == 0
     path.write_bytes(b"\x80\x04 a pickle from before")
     assert Checkpoint(path, sc).resume().arena.k == 0
+
+
+def test_hosted_agents_join_with_one_get_each_reply_to_its_own_and_one_peer_watcher():
+    """The join is O(n): one get per selector for the agents that start together, each
+    given only its own stats reply; one liveliness watcher counts peers for them all,
+    and each agent still reports the others alive and lost."""
+    world, agents = swarm(2.0)
+    got: dict[int, list[tuple[str, str]]] = {a.robot: [] for a in agents}
+    for a in agents:
+        def on_reply(selector: str, key: str, payload: bytes, now: float, a: AgentNode = a,
+                     real=a.on_reply) -> None:
+            got[a.robot].append((selector, key))
+            real(selector, key, payload, now)
+        a.on_reply = on_reply  # type: ignore[method-assign]
+    bus = MemoryBus([*agents, world])
+    bus.run(until=lambda: world.arena.k >= 10)
+    assert all(got[r] == [(keys.stats_key("agent", "*"), keys.stats_key("agent", r))] for r in got), got
+    assert [a.watches() for a in agents] == [[keys.ALIVE_AGENTS]] + [[]] * 5
+    assert all(a.stats().figures["peers_alive"] == 5 for a in agents)
+    bus.kill(agents[2])
+    bus.pump()
+    figures = [a.stats().figures for a in agents if a.robot != 2]
+    assert all(f["peers_alive"] == 4 and f["peers_lost"] == 1 for f in figures), figures
