@@ -11,9 +11,10 @@ against the robots in sight and remembered obstacle points, the step aside, the
 velocity update and the wheels.
 
 Same bits, not just close: the arithmetic is elementwise in the order agents/laws.py
-writes it, and every transcendental function is `math`'s, applied per element
-(numpy's atan2 and hypot differ from it in the last bit on this machine's AVX-512
-paths). tests/test_vecpaper.py runs the five paper scenarios both ways.
+writes it, and the transcendental functions whose values go on are `math`'s, applied
+per element (numpy's atan2 and hypot differ from it in the last bit on this
+machine's AVX-512 paths); the corridor tests, whose results are only yes or no, use
+numpy's cos and sin. tests/test_vecpaper.py runs the five paper scenarios both ways.
 """
 
 from __future__ import annotations
@@ -93,7 +94,10 @@ class Corridors:
                              np.array([m.width for m in memories]), lookahead)
 
     def blocked(self, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
-        c, s = each(math.cos, direction), each(math.sin, direction)
+        # numpy's cos and sin: the same bits as math's on this machine (tests/test_vecpaper.py);
+        # where they are not, a last-bit difference can flip a test only for a point
+        # within ~1e-13 cm of a strip's edge. What is computed from angles stays math's.
+        c, s = np.cos(direction), np.sin(direction)
         return self.memory.hits(self.p, q, c, s) | self.robots.hits(self.p, q, c, s)
 
 

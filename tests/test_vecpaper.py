@@ -53,3 +53,13 @@ def test_a_crowd_steps_together_to_the_bit(monkeypatch):
     sc = dataclasses.replace(load_scenario(ROOT / "bench" / "scenarios" / "swarm-100.toml"), time_limit=6.0)
     finished = _same(sc, monkeypatch)
     assert finished["arrays"] > 10_000, finished
+
+
+def test_numpy_cos_and_sin_are_maths_here():
+    """The corridor tests take numpy's cos and sin (agents/vecpaper.py): on the machine
+    the suite runs on they must give math's bits, or the runs above could drift apart."""
+    import math
+
+    a = np.random.default_rng(2).uniform(-4 * math.pi, 4 * math.pi, 200_000)
+    assert np.array_equal(np.cos(a), [math.cos(x) for x in a.tolist()])
+    assert np.array_equal(np.sin(a), [math.sin(x) for x in a.tolist()])
