@@ -36,6 +36,7 @@ from agents.agent import AgentCore, Outbox, shared_sight
 from agents.config import AgentConfig
 from agents.controllers import Observation
 from agents.messages import Frame
+from agents.runtime import calm_gc
 from agents.vecpaper import PaperBatch
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
@@ -204,7 +205,9 @@ def main() -> None:
     if a.split:
         for n in [int(x) for x in a.sizes.split(",")]:
             for together in (False, True):
-                print(json.dumps({"robots": n, "together": together, **split(n, together=together)}), flush=True)
+                with calm_gc(n):  # as in-process runs and hosts step
+                    got = split(n, 20, together=together)
+                print(json.dumps({"robots": n, "together": together, **got}), flush=True)
         return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
