@@ -63,3 +63,30 @@ def test_numpy_cos_and_sin_are_maths_here():
     a = np.random.default_rng(2).uniform(-4 * math.pi, 4 * math.pi, 200_000)
     assert np.array_equal(np.cos(a), [math.cos(x) for x in a.tolist()])
     assert np.array_equal(np.sin(a), [math.sin(x) for x in a.tolist()])
+
+
+def test_a_host_of_100_agents_over_zenoh_is_the_in_process_run(tmp_path):
+    """`swarm agent --ids` with 100 agents: one get to join, one peer watcher, the
+    controllers stepped together, the calmed collector; lockstep over Zenoh gives the
+    in-process run's figures."""
+    import json
+    import subprocess
+
+    from swarm.launch import swarm_cmd
+    from world.local import run_local
+
+    text = (ROOT / "bench" / "scenarios" / "swarm-100.toml").read_text().replace("time_limit = 60.0",
+                                                                                 "time_limit = 2.0")
+    assert "time_limit = 2.0" in text
+    sc = tmp_path / "s100.toml"
+    sc.write_text(text)
+    same = ("steps", "path_length_cm", "collisions", "reflex_steps")
+    ref, _ = run_local(load_scenario(sc))
+    out = tmp_path / "run"
+    subprocess.run(swarm_cmd("run", str(sc), "--per-process", "100", "--out", str(out)), check=True,
+                   capture_output=True, timeout=240)
+    got = json.loads((out / "summary.json").read_text())
+    assert {k: got[k] for k in same} == {k: ref[k] for k in same}
+    gbest = {k: v for k, v in ref["gbest"].items() if k != "gbest_delay_sum_s"}
+    assert {k: got["gbest"][k] for k in gbest} == gbest
+    assert got["steps"] == 50 and got["missed_commands"] == 0
