@@ -1,7 +1,7 @@
 """`swarm echo KEY` and `swarm hz KEY`: decoded messages and rates on any key, like `ros2 topic`.
 
 Read-only on the bus: subscribers only. Each key is decoded with the wire
-type its key space says (agents/keys.py, agents/messages.py); a payload that
+type its key space says (agents/keys.py, agents/messages/); a payload that
 does not decode is shown with the reason, never fatal.
 """
 

@@ -1,0 +1,112 @@
+"""What pose sources publish on keys.FRAME: `Frame`, its `Pose`s and `Target`s."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from agents.messages import codec as w
+from agents.messages.codec import BadMessage, Limits
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad)."""
+
+    robot: int
+    x: float
+    y: float
+    theta: float
+    stamp: float
+
+    def row(self) -> list[float | int]:
+        return [self.robot, self.x, self.y, self.theta, self.stamp]
+
+    @classmethod
+    def from_row(cls, row: Any, limits: Limits | None) -> Pose:
+        r = w.array(row, "pose", 5)
+        p = cls(w.integer(r[0], "robot"), w.number(r[1], "x"), w.number(r[2], "y"),
+                w.number(r[3], "theta", -w.THETA_MAX, w.THETA_MAX), w.stamp(r[4]))
+        if limits:
+            limits.check_robot(p.robot)
+            limits.check_xy(p.x, p.y)
+        return p
+
+
+@dataclass(frozen=True)
+class Target:
+    """A circular target area, centre (cm) and radius (cm)."""
+
+    target: int
+    x: float
+    y: float
+    radius: float
+
+    def row(self) -> list[float | int]:
+        return [self.target, self.x, self.y, self.radius]
+
+    @classmethod
+    def from_row(cls, row: Any, limits: Limits | None) -> Target:
+        r = w.array(row, "target", 4)
+        t = cls(w.integer(r[0], "target"), w.number(r[1], "x"), w.number(r[2], "y"), w.number(r[3], "radius"))
+        if t.radius <= 0:
+            raise BadMessage(f"target radius {t.radius} is not positive")
+        if limits:
+            if t.radius > limits.diagonal:
+                raise BadMessage(f"target radius {t.radius:.6g} beyond the arena's diagonal")
+            limits.check_target(t.target)
+            limits.check_xy(t.x, t.y)
+        return t
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One overhead frame: every robot's last pose and the target areas.
+
+    `seq`: the frame's number within its epoch, +1 per frame (the world's step k;
+    the tracker's camera frames). `stamp`: the pose source's clock (s): simulated
+    time in the world; for the tracker a video file's own clock (frame index / fps)
+    or a live camera's arrival time (Unix s); every pose stamp is on the same clock.
+    A pose whose stamp is older than the frame's was not seen in this frame: it is
+    ageing. `epoch`: which run of the pose source this is (its start time in ns, so
+    it only grows); within one epoch seq and stamp both advance, and a frame that
+    does not is a replay (agents drop it).
+    """
+
+    KIND: ClassVar[str] = "frame"
+    seq: int
+    stamp: float
+    poses: tuple[Pose, ...]
+    targets: tuple[Target, ...]
+    epoch: int = 0
+
+    def encode(self) -> bytes:
+        return w.pack({"seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
+                      "poses": [p.row() for p in self.poses],
+                      "targets": [t.row() for t in self.targets]})
+
+    @classmethod
+    def decode(cls, data: bytes, limits: Limits | None = None) -> Frame:
+        o = w.unpack(data, cls.KIND)
+        poses = tuple(Pose.from_row(r, limits) for r in w.array(w.field(o, "poses"), "poses"))
+        targets = tuple(Target.from_row(r, limits) for r in w.array(w.field(o, "targets"), "targets"))
+        if len({p.robot for p in poses}) != len(poses):
+            raise BadMessage("a robot appears twice in one frame")
+        m = cls(w.seq(w.field(o, "seq")), w.stamp(w.field(o, "stamp")), poses, targets,
+                w.integer(w.field(o, "epoch"), "epoch"))
+        if any(p.stamp > m.stamp for p in poses):
+            raise BadMessage("a pose is stamped after its frame")
+        return m
+
+    def advances(self, epoch: int, seq: int, stamp: float) -> bool:
+        """Whether this frame is newer than the last one taken, (epoch, seq, stamp):
+        a later epoch, or the same epoch with both seq and stamp moved on."""
+        if self.epoch != epoch:
+            return self.epoch > epoch
+        return self.seq > seq and self.stamp > stamp
+
+    def pose(self, robot: int) -> Pose | None:
+        for p in self.poses:
+            if p.robot == robot:
+                return p
+        return None
