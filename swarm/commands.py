@@ -103,6 +103,8 @@ def scenario(a: argparse.Namespace) -> int:
         try:
             sc = load_scenario(path)
         except ConfigError as exc:  # name the user's file, not the temporary copy
+            if path == a.file:
+                raise
             raise ConfigError(str(exc).replace(str(path), f"{a.file} (with --set)")) from None
     lim, ctl = sc.limits, sc.controller
     moving = sum(bool(t.path) for t in sc.targets)

@@ -106,10 +106,10 @@ def test_scenario_check_validates_without_running(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "paper-5-moving-target.toml (with --set): controller.w: must be <= 1.5" in bad.stderr
     typo = tmp_path / "typo.toml"
-    typo.write_text((SCENARIOS / "paper-1-one-target.toml").read_text() + "\nrobot_count = 3\n")
+    typo.write_text("robot_count = 3\n" + (SCENARIOS / "paper-1-one-target.toml").read_text())  # a top-level key
     bad = subprocess.run(swarm_cmd("scenario", "check", str(typo)), check=False, capture_output=True, text=True,
                          timeout=60)
-    assert bad.returncode == 2 and "robot_count: unknown key" in bad.stderr
+    assert bad.returncode == 2 and f"{typo}: robot_count: unknown key" in bad.stderr, bad.stderr
 
 
 def test_experiment_takes_set_overrides_of_the_sweep(tmp_path: Path) -> None:
