@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from agents import const, laws
@@ -140,7 +141,7 @@ CHECKS: tuple[Callable[[Make], None], ...] = (
 
 def maker(name: str, cfg: ControllerConfig | None = None) -> Make:
     """Fresh controllers of one registry name with the paper's parameters."""
-    conf = replace(cfg or ControllerConfig(), name=name)
+    conf = msgspec.structs.replace(cfg or ControllerConfig(), name=name)
     return lambda seed, robot: make_controller(conf, seed, robot)
 
 

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from swarm.compare_report import Results, load_trials, render
 from swarm.progress import Progress
 from world.local import run_local
@@ -53,7 +55,7 @@ def suite(folder: Path) -> tuple[Path, ...]:
 def trial(args: tuple[Path, str, int, Path | None]) -> dict[str, Any]:
     path, controller, seed, picture_dir = args
     sc = load_scenario(path, seed=seed)
-    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, name=controller))
+    sc = dataclasses.replace(sc, controller=msgspec.structs.replace(sc.controller, name=controller))
     out = picture_dir / f"{sc.name}-{controller.replace(':', '-').replace('/', '-')}" if picture_dir else None
     summary, _ = run_local(sc, out)
     return summary | {"controller": controller}

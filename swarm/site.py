@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents.config import ConfigError, Table, arena_limits, read_toml
+from agents.config import ConfigError, Table, load_limits, read_toml
 from agents.const import RESTART_BACKOFF_FIRST, RESTART_BACKOFF_MAX, RESTART_STEADY_AFTER
 from swarm import secure
 from swarm.launch import swarm_cmd
@@ -211,7 +211,7 @@ def load_site(path: Path, run_dir: Path | None = None) -> Site:
     agent_file = _agent_file(t, src, base)
     if src == "world":
         load_scenario(_path(pose, "scenario", base))  # the whole scenario, before anything is written or started
-    robots = arena_limits(read_toml(agent_file)).robots
+    robots = load_limits(agent_file).robots
     ids = [int(x) for x in ag.nums("ids", default=[float(i) for i in range(robots)])]
     for i in ids:
         if not 0 <= i < robots:

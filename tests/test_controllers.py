@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents import const, contract, registry
-from agents.config import ConfigError, ControllerConfig, Table
+from agents.config import ConfigError, ControllerConfig, check_controller
 from agents.messages import GBest, Pose, Target
 from agents.protocol import Observation, Range
 from agents.registry import make_controller
@@ -61,7 +61,7 @@ def test_a_user_controller_from_a_temporary_path_runs_through_the_contract(tmp_p
 
 def test_a_user_controller_by_file_path_in_a_scenario(tmp_path):
     (tmp_path / "ctl.py").write_text(USER_CONTROLLER)
-    cfg = ControllerConfig.from_table(Table({"name": f"{tmp_path / 'ctl.py'}:Spin"}, "s.toml", "controller."))
+    cfg = check_controller(ControllerConfig(name=f"{tmp_path / 'ctl.py'}:Spin"), "s.toml")
     c = make_controller(cfg, seed=1, robot=0)
     assert c.step(observe()).left == 2 * cfg.v_max
 
@@ -74,7 +74,7 @@ def test_a_user_controller_by_file_path_in_a_scenario(tmp_path):
 ])
 def test_controller_names_that_load_nothing_say_why(name, reason):
     with pytest.raises(ConfigError, match=rf"s.toml: controller.name: .*{re.escape(reason)}"):
-        ControllerConfig.from_table(Table({"name": name}, "s.toml", "controller."))
+        check_controller(ControllerConfig(name=name), "s.toml")
 
 
 def _drive(name, withhold, steps=250):
@@ -162,6 +162,6 @@ def test_an_installed_package_names_its_controller_by_entry_point(monkeypatch):
     try:
         assert "adaptive" in registry.names()
         assert registry.resolve("adaptive").__name__ == "AdaptivePSO"
-        assert ControllerConfig.from_table(Table({"name": "adaptive"}, "s.toml", "controller.")).name == "adaptive"
+        assert check_controller(ControllerConfig(name="adaptive"), "s.toml").name == "adaptive"
     finally:
         registry.resolve.cache_clear()

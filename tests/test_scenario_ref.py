@@ -6,13 +6,13 @@ import re
 from pathlib import Path
 
 import pytest
+from msgspec import inspect as mi
 from swarmkit import ROOT, SCENARIOS
 
-from agents import config
 from agents.config import ConfigError, read_toml
 from swarm import overrides, scenario_ref
 from swarm.sweep import dump_toml
-from world.scenario import load_scenario
+from world.scenario import ScenarioFile, load_scenario
 
 FULL = [SCENARIOS / "paper-4-two-targets-obstacles.toml", SCENARIOS / "paper-5-moving-target.toml"]
 
@@ -22,21 +22,20 @@ def test_docs_scenarios_md_is_the_generated_reference() -> None:
         "regenerate: .venv/bin/python -m swarm.scenario_ref > docs/scenarios.md"
 
 
-def test_every_key_the_loader_accepts_is_documented(monkeypatch: pytest.MonkeyPatch) -> None:
-    accepted: set[str] = set()
-    real = config.Table.reject_unknown
+def _keys(t: mi.Type, prefix: str = "") -> set[str]:
+    """Every dotted key a Struct accepts, "targets[]." for each table of an array of tables."""
+    if isinstance(t, mi.UnionType):
+        return set().union(*(_keys(u, prefix) for u in t.types))
+    if isinstance(t, mi.VarTupleType) and isinstance(t.item_type, mi.StructType):
+        return _keys(t.item_type, prefix.removesuffix(".") + "[].")
+    if isinstance(t, mi.StructType):
+        return set().union(*(_keys(f.type, f"{prefix}{f.name}.") for f in t.fields))
+    return {prefix.removesuffix(".")}
 
-    def record(self: config.Table, allowed: set[str]) -> None:
-        prefix = re.sub(r"\[\d+\]", "[]", self.prefix)
-        accepted.update(f"{prefix}{k}" for k in allowed)
-        real(self, allowed)
 
-    monkeypatch.setattr(config.Table, "reject_unknown", record)
-    for f in FULL:
-        load_scenario(f)
-    tables = {k.split(".")[0].removesuffix("[]") for k in accepted if "." in k}
-    documented = {k.key for k in scenario_ref.KEYS}
-    assert accepted - tables == documented
+def test_every_key_the_loader_accepts_is_documented() -> None:
+    assert ScenarioFile.__struct_config__.forbid_unknown_fields
+    assert _keys(mi.type_info(ScenarioFile)) == {k.key for k in scenario_ref.KEYS}
 
 
 def _load_with(tmp: Path, sets: list[str]) -> None:

@@ -7,6 +7,7 @@ import dataclasses
 import json
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from swarm import compare
@@ -23,7 +24,7 @@ FAST = ["lone-small", "tiny-arena"]  # small arenas: a few simulated seconds eac
 @pytest.mark.parametrize("name", FAST)
 def test_improved_reaches_every_target_without_touching_anything(name, seed):
     sc = load_scenario(BENCH / f"{name}.toml", seed=seed)
-    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, name="improved"))
+    sc = dataclasses.replace(sc, controller=msgspec.structs.replace(sc.controller, name="improved"))
     summary, _ = run_local(sc)
     assert summary["all_reached"], summary["reach_time_s"]
     assert summary["collisions"] == {"robot_robot": 0, "robot_wall": 0, "robot_obstacle": 0}

@@ -10,11 +10,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import cv2
+import msgspec
+from msgspec import Meta
 
-from agents import const
-from agents.config import ConfigError, Table, load_targets, read_toml
+from agents.config import Arena, ConfigError, ControllerConfig, TargetSpec, check_targets
+from agents.configfile import Strict, fail, load
 from agents.messages import Limits, Target
 
 # A pose not seen for this long leaves the frames; until then it ages with its
@@ -67,81 +70,108 @@ class ArenaConfig:
         return {m: i for i, m in enumerate(self.robot_markers)}
 
 
-def _id(t: Table, key: str, v: object, dict_size: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < dict_size:
-        raise t.fail(key, f"marker id {v!r} is not in 0..{dict_size - 1}")
-    return v
+class _Marker(Strict, frozen=True):
+    id: int
+    x: float  # cm
+    y: float  # cm
+    heading: float = 90.0  # deg
+
+
+class _Corners(Strict, frozen=True):
+    size: Annotated[float, Meta(ge=0.5)] = 10.0  # cm
+    height: Annotated[float, Meta(ge=0.0)] = 0.0  # cm
+    markers: tuple[_Marker, ...] = ()
+
+
+class _Robots(Strict, frozen=True):
+    markers: tuple[int, ...] = ()  # robot i wears the i-th
+    count: Annotated[int, Meta(ge=1)] | None = None  # default: len(markers)
+    size: Annotated[float, Meta(ge=0.5)] = 4.0  # cm
+    height: Annotated[float, Meta(ge=0.0)] = 8.0  # cm
+    heading_offset: Annotated[float, Meta(ge=-360.0, le=360.0)] = 0.0  # deg
+    home: tuple[float, float, float, float] | None = None  # the agents' keys, when the file is also a site file
+    min_spacing: float | None = None
+
+
+class _Markers(Strict, frozen=True):
+    dictionary: Literal[DICTIONARIES] = "DICT_4X4_50"  # type: ignore[valid-type]
+
+
+class _TargetMarkers(Strict, frozen=True):
+    ids: tuple[int, ...] = ()  # target j wears the j-th
+    size: Annotated[float, Meta(ge=0.5)] = 6.0  # cm
+    height: Annotated[float, Meta(ge=0.0)] = 0.0  # cm
+
+
+class _Tracker(Strict, frozen=True):
+    drop_after: Annotated[float, Meta(ge=0.0)] = DROP_AFTER  # s
+
+
+class ArenaFile(Strict, kw_only=True, frozen=True):
+    name: str = ""
+    seed: int = 0
+    arena: Arena = msgspec.field(default_factory=Arena)
+    markers: _Markers = msgspec.field(default_factory=_Markers)
+    corners: _Corners = msgspec.field(default_factory=_Corners)
+    robots: _Robots = msgspec.field(default_factory=_Robots)
+    targets: tuple[TargetSpec, ...] = ()
+    target_markers: _TargetMarkers = msgspec.field(default_factory=_TargetMarkers)
+    tracker: _Tracker = msgspec.field(default_factory=_Tracker)
+    controller: ControllerConfig = msgspec.field(default_factory=ControllerConfig)
+
+
+def _check_ids(src: str, key: str, ids: tuple[int, ...], dict_size: int) -> None:
+    for i, v in enumerate(ids):
+        if not 0 <= v < dict_size:
+            raise fail(src, f"{key}[{i}]", f"marker id {v!r} is not in 0..{dict_size - 1}")
 
 
 def load_arena(path: str | Path) -> ArenaConfig:
-    t = read_toml(path)
-    t.reject_unknown({"name", "seed", "arena", "markers", "corners", "robots", "targets", "target_markers",
-                      "tracker", "controller"})
-    arena = t.table("arena")
-    arena.reject_unknown({"width", "height"})
-    width = arena.num("width", const.ARENA_WIDTH, 10.0)
-    height = arena.num("height", const.ARENA_HEIGHT, 10.0)
+    src, f = str(path), load(path, ArenaFile)
+    width, height = f.arena.width, f.arena.height
+    dict_size = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, f.markers.dictionary)).bytesList.shape[0]
 
-    markers = t.table("markers")
-    markers.reject_unknown({"dictionary"})
-    dictionary = markers.text("dictionary", "DICT_4X4_50", DICTIONARIES)
-    dict_size = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary)).bytesList.shape[0]
-
-    ct = t.table("corners")
-    ct.reject_unknown({"size", "height", "markers"})
-    corners = []
-    for m in ct.tables("markers"):
-        m.reject_unknown({"id", "x", "y", "heading"})
-        corners.append(FixedMarker(_id(m, "id", m.data.get("id"), dict_size), m.num("x"), m.num("y"),
-                                   math.radians(m.num("heading", 90.0))))
+    corners = [FixedMarker(m.id, m.x, m.y, math.radians(m.heading)) for m in f.corners.markers]
+    for i, c in enumerate(corners):
+        _check_ids(src, f"corners.markers[{i}].id", (c.id,), dict_size)
     if len(corners) < 3:
-        raise ct.fail("markers", f"needs at least 3 fixed markers ([[corners.markers]]), got {len(corners)}")
+        raise fail(src, "corners.markers", f"needs at least 3 fixed markers ([[corners.markers]]), got {len(corners)}")
     if len({c.id for c in corners}) != len(corners):
-        raise ct.fail("markers", "two fixed markers share an id")
+        raise fail(src, "corners.markers", "two fixed markers share an id")
     xs, ys = [c.x for c in corners], [c.y for c in corners]
     area2 = abs((xs[1] - xs[0]) * (ys[2] - ys[0]) - (xs[2] - xs[0]) * (ys[1] - ys[0]))
     if len(corners) == 3 and area2 < 1.0:
-        raise ct.fail("markers", "the three fixed markers lie on a line")
+        raise fail(src, "corners.markers", "the three fixed markers lie on a line")
 
-    rt = t.table("robots")
-    rt.reject_unknown({"count", "markers", "size", "height", "heading_offset", "home", "min_spacing"})
-    ids = rt.data.get("markers")
-    if not isinstance(ids, list) or not ids:
-        raise rt.fail("markers", "is required: an array of marker ids, robot i wears the i-th")
-    robot_markers = tuple(_id(rt, f"markers[{i}]", v, dict_size) for i, v in enumerate(ids))
-    if len(set(robot_markers)) != len(robot_markers):
-        raise rt.fail("markers", "two robots wear the same marker id")
-    shared = set(robot_markers) & {c.id for c in corners}
+    rt = f.robots
+    if not rt.markers:
+        raise fail(src, "robots.markers", "is required: an array of marker ids, robot i wears the i-th")
+    _check_ids(src, "robots.markers", rt.markers, dict_size)
+    if len(set(rt.markers)) != len(rt.markers):
+        raise fail(src, "robots.markers", "two robots wear the same marker id")
+    shared = set(rt.markers) & {c.id for c in corners}
     if shared:
-        raise rt.fail("markers", f"marker ids {sorted(shared)} are also fixed corner markers")
-    count = rt.whole("count", len(robot_markers), 1)
-    if count != len(robot_markers):
-        raise rt.fail("count", f"is {count} but markers lists {len(robot_markers)} ids")
+        raise fail(src, "robots.markers", f"marker ids {sorted(shared)} are also fixed corner markers")
+    if rt.count is not None and rt.count != len(rt.markers):
+        raise fail(src, "robots.count", f"is {rt.count} but markers lists {len(rt.markers)} ids")
 
-    # The same loader as scenarios'; the camera publishes where a target starts.
-    targets = [Target(i, spec.x, spec.y, spec.radius) for i, spec in enumerate(load_targets(t, width, height))]
-
-    tm = t.table("target_markers")
-    tm.reject_unknown({"ids", "size", "height"})
-    tids = tm.data.get("ids", [])
-    if not isinstance(tids, list) or len(tids) > len(targets):
-        raise tm.fail("ids", f"must be an array of at most {len(targets)} marker ids (target j wears the j-th)")
-    target_markers = tuple(_id(tm, f"ids[{j}]", v, dict_size) for j, v in enumerate(tids))
-    taken = set(robot_markers) | {c.id for c in corners}
-    if set(target_markers) & taken or len(set(target_markers)) != len(target_markers):
-        raise tm.fail("ids", "a target marker id is used twice, or by a robot or a fixed marker")
-
-    tr = t.table("tracker")
-    tr.reject_unknown({"drop_after"})
+    # The same [[targets]] as scenarios'; the camera publishes where a target starts.
+    check_targets(src, f.targets, width, height)
+    tm = f.target_markers
+    if len(tm.ids) > len(f.targets):
+        raise fail(src, "target_markers.ids", f"must be an array of at most {len(f.targets)} marker ids "
+                   "(target j wears the j-th)")
+    _check_ids(src, "target_markers.ids", tm.ids, dict_size)
+    taken = set(rt.markers) | {c.id for c in corners}
+    if set(tm.ids) & taken or len(set(tm.ids)) != len(tm.ids):
+        raise fail(src, "target_markers.ids", "a target marker id is used twice, or by a robot or a fixed marker")
     return ArenaConfig(
-        source=str(path), width=width, height=height, dictionary=dictionary,
-        corners=tuple(corners), corner_size=ct.num("size", 10.0, 0.5),
-        corner_height=ct.num("height", 0.0, 0.0),
-        robot_markers=robot_markers, robot_size=rt.num("size", 4.0, 0.5),
-        robot_height=rt.num("height", 8.0, 0.0),
-        heading_offset=math.radians(rt.num("heading_offset", 0.0, -360.0, 360.0)),
-        targets=tuple(targets), drop_after=tr.num("drop_after", DROP_AFTER, 0.0),
-        target_markers=target_markers, target_size=tm.num("size", 6.0, 0.5), target_height=tm.num("height", 0.0, 0.0),
+        source=src, width=width, height=height, dictionary=f.markers.dictionary,
+        corners=tuple(corners), corner_size=f.corners.size, corner_height=f.corners.height,
+        robot_markers=rt.markers, robot_size=rt.size, robot_height=rt.height,
+        heading_offset=math.radians(rt.heading_offset),
+        targets=tuple(Target(i, t.x, t.y, t.radius) for i, t in enumerate(f.targets)),
+        drop_after=f.tracker.drop_after, target_markers=tm.ids, target_size=tm.size, target_height=tm.height,
     )
 
 

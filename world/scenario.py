@@ -4,22 +4,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Literal, get_args
+
+import msgspec
+from msgspec import Meta
 
 from agents import const
 from agents.config import (
+    Arena,
     ConfigError,
     ControllerConfig,
+    Robots,
     SharingConfig,
-    Table,
     TargetSpec,
-    arena_limits,
-    load_targets,
-    read_toml,
+    check_controller,
+    check_targets,
 )
+from agents.configfile import Strict, fail, load
 from agents.messages import Limits
 
-CLOCKS = ("lockstep", "realtime")
-UNTILS = ("all-reached", "target-path-end")  # when a run stops, besides its time limit
+Clock = Literal["lockstep", "realtime"]
+Until = Literal["all-reached", "target-path-end"]  # when a run stops, besides its time limit
+CLOCKS: tuple[str, ...] = get_args(Clock)
+UNTILS: tuple[str, ...] = get_args(Until)
+Box = tuple[float, float, float, float]  # x0, y0, x1, y1 (cm)
 
 
 @dataclass(frozen=True)
@@ -55,69 +63,86 @@ class Scenario:
         return self.limits.robots
 
 
-def _rect(t: Table, key: str, limits: Limits) -> Rect:
-    x0, y0, x1, y1 = t.nums(key, 4)
+# --- the file's shape (docs/scenarios.md, swarm/scenario_ref.py) ------------------------
+
+class _Arena(Arena, forbid_unknown_fields=True, frozen=True):
+    pass
+
+
+class _Robots(Robots, forbid_unknown_fields=True, kw_only=True, frozen=True):
+    home: Box
+    min_spacing: Annotated[float, Meta(ge=const.ROBOT_DIAMETER)] = 12.0  # cm
+
+
+class _Obstacle(Strict, frozen=True):
+    rect: Box
+
+
+class _Clock(Strict, frozen=True):
+    mode: Clock = "lockstep"
+    step: Annotated[float, Meta(ge=0.001, le=1.0)] = const.SAMPLE_TIME  # s
+    lockstep_timeout: Annotated[float, Meta(ge=0.01)] = const.LOCKSTEP_TIMEOUT  # s wall
+    command_timeout: Annotated[float, Meta(ge=0.01)] = const.COMMAND_TIMEOUT  # s
+
+
+class ScenarioFile(Strict, kw_only=True, frozen=True):
+    name: str | None = None  # default: the file's stem
+    seed: int = 0
+    time_limit: Annotated[float, Meta(ge=1.0)] = 300.0  # s simulated
+    arena: _Arena = msgspec.field(default_factory=_Arena)
+    robots: _Robots
+    targets: tuple[TargetSpec, ...] = ()
+    obstacles: tuple[_Obstacle, ...] = ()
+    controller: ControllerConfig = msgspec.field(default_factory=ControllerConfig)
+    clock: _Clock = msgspec.field(default_factory=_Clock)
+    sharing: SharingConfig = msgspec.field(default_factory=SharingConfig)
+    until: Until = "all-reached"
+    hold: Annotated[float, Meta(ge=0.0)] = 0.0  # s simulated
+
+
+def _rect(src: str, key: str, box: Box, limits: Limits) -> Rect:
+    x0, y0, x1, y1 = box
     if not (x0 < x1 and y0 < y1):
-        raise t.fail(key, "must be [x0, y0, x1, y1] with x0 < x1 and y0 < y1")
+        raise fail(src, key, "must be [x0, y0, x1, y1] with x0 < x1 and y0 < y1")
     if x0 < 0 or y0 < 0 or x1 > limits.width or y1 > limits.height:
-        raise t.fail(key, f"must lie inside the {limits.width} x {limits.height} cm arena")
+        raise fail(src, key, f"must lie inside the {limits.width} x {limits.height} cm arena")
     return Rect(x0, y0, x1, y1)
 
 
-def _check_obstacles(t: Table, obstacles: list[Rect], home: Rect, targets: tuple[TargetSpec, ...]) -> None:
+def _check_obstacles(src: str, obstacles: tuple[Rect, ...], home: Rect, targets: tuple[TargetSpec, ...]) -> None:
     """What would only show inside the world, after every process started: robots that
     cannot be placed, a target no robot can enter."""
-    for i, (o, ot) in enumerate(zip(obstacles, t.tables("obstacles"), strict=True)):
+    for i, o in enumerate(obstacles):
+        key = f"obstacles[{i}].rect"
         if o.x0 < home.x1 and home.x0 < o.x1 and o.y0 < home.y1 and home.y0 < o.y1:
-            raise ot.fail("rect", f"obstacle {i} {[o.x0, o.y0, o.x1, o.y1]} overlaps the home region robots.home "
-                          f"{[home.x0, home.y0, home.x1, home.y1]}: robots start there")
+            raise fail(src, key, f"obstacle {i} {[o.x0, o.y0, o.x1, o.y1]} overlaps the home region robots.home "
+                       f"{[home.x0, home.y0, home.x1, home.y1]}: robots start there")
         for k, tg in enumerate(targets):
             if o.x0 <= tg.x - tg.radius and tg.x + tg.radius <= o.x1 and o.y0 <= tg.y - tg.radius \
                     and tg.y + tg.radius <= o.y1:
-                raise ot.fail("rect", f"obstacle {i} covers the whole of target {k} (targets[{k}]): "
-                              "no robot could reach it")
+                raise fail(src, key, f"obstacle {i} covers the whole of target {k} (targets[{k}]): "
+                           "no robot could reach it")
 
 
 def load_scenario(path: str | Path, seed: int | None = None, clock: str | None = None) -> Scenario:
-    t = read_toml(path)
-    t.reject_unknown({"name", "seed", "time_limit", "arena", "robots", "targets", "obstacles",
-                      "controller", "clock", "sharing", "until", "hold"})
-    limits = arena_limits(t)
-    t.table("arena").reject_unknown({"width", "height"})
-    robots = t.table("robots")
-    robots.reject_unknown({"count", "home", "min_spacing"})
-    home = _rect(robots, "home", limits)
-    targets = load_targets(t, limits.width, limits.height)
-    if not targets:
-        raise t.fail("targets", "at least one [[targets]] is required")
-    obstacles = []
-    for ot in t.tables("obstacles"):
-        ot.reject_unknown({"rect"})
-        obstacles.append(_rect(ot, "rect", limits))
-    _check_obstacles(t, obstacles, home, targets)
-    until = t.text("until", "all-reached", UNTILS)
-    if until == "target-path-end" and not any(s.path for s in targets):
-        raise t.fail("until", "target-path-end needs a target with a path")
-    clk = t.table("clock")
-    clk.reject_unknown({"mode", "step", "lockstep_timeout", "command_timeout"})
+    src = str(path)
+    f = load(path, ScenarioFile)
+    limits = Limits(f.arena.width, f.arena.height, f.robots.count, max(1, len(f.targets)))
+    home = _rect(src, "robots.home", f.robots.home, limits)
+    check_targets(src, f.targets, limits.width, limits.height)
+    if not f.targets:
+        raise fail(src, "targets", "at least one [[targets]] is required")
+    obstacles = tuple(_rect(src, f"obstacles[{i}].rect", o.rect, limits) for i, o in enumerate(f.obstacles))
+    _check_obstacles(src, obstacles, home, f.targets)
+    if f.until == "target-path-end" and not any(s.path for s in f.targets):
+        raise fail(src, "until", "target-path-end needs a target with a path")
     return Scenario(
-        name=t.text("name", Path(path).stem),
-        source=str(path),
-        seed=t.whole("seed", 0) if seed is None else seed,
-        limits=limits,
-        home=home,
-        min_spacing=robots.num("min_spacing", 12.0, const.ROBOT_DIAMETER),
-        targets=targets,
-        obstacles=tuple(obstacles),
-        controller=ControllerConfig.from_table(t.table("controller")),
-        time_limit=t.num("time_limit", 300.0, 1.0),
-        clock=clock or clk.text("mode", "lockstep", CLOCKS),
-        step=clk.num("step", const.SAMPLE_TIME, 0.001, 1.0),
-        lockstep_timeout=clk.num("lockstep_timeout", const.LOCKSTEP_TIMEOUT, 0.01),
-        command_timeout=clk.num("command_timeout", const.COMMAND_TIMEOUT, 0.01),
-        sharing=SharingConfig.from_table(t.table("sharing")),
-        until=until,
-        hold=t.num("hold", 0.0, 0.0),
+        name=Path(path).stem if f.name is None else f.name, source=src,
+        seed=f.seed if seed is None else seed, limits=limits, home=home, min_spacing=f.robots.min_spacing,
+        targets=f.targets, obstacles=obstacles, controller=check_controller(f.controller, src),
+        time_limit=f.time_limit, clock=clock or f.clock.mode, step=f.clock.step,
+        lockstep_timeout=f.clock.lockstep_timeout, command_timeout=f.clock.command_timeout,
+        sharing=f.sharing, until=f.until, hold=f.hold,
     )
 
 
