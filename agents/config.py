@@ -16,24 +16,25 @@ import msgspec
 from msgspec import Meta
 
 from agents import const, registry
-from agents.configfile import ConfigError, Loose, Strict, Table, fail, load, read_toml
+from agents.configfile import ConfigError, Loose, Strict, Table, doc, fail, load, read_toml
 from agents.messages import Limits
 
 Topology = Literal["global", "radius", "ring", "none"]
 TOPOLOGIES: tuple[str, ...] = get_args(Topology)
-AtLeast0 = Annotated[float, Meta(ge=0.0)]
 Point = tuple[float, float]
 
 
 class TargetSpec(Strict, frozen=True):
     """A circular target area; with a path it is the moving target of Fig. 11."""
 
-    x: float
-    y: float
-    radius: Annotated[float, Meta(ge=1.0)] = const.TARGET_RADIUS  # cm
-    path: tuple[Point, ...] = ()  # waypoints after the start, cm
-    speed: AtLeast0 = 0.0  # cm/s along the path
-    trigger: AtLeast0 = const.TARGET_TRIGGER  # cm, a robot this close (centre to centre) starts it moving
+    x: Annotated[float, doc("centre; at least one [[targets]] table, inside the arena", "cm")]
+    y: Annotated[float, doc(unit="cm")]
+    radius: Annotated[float, doc(unit="cm", ge=1.0)] = const.TARGET_RADIUS
+    path: Annotated[tuple[Point, ...], doc("waypoints after the centre: a moving target", "cm",
+                                           kind="[[x, y], ...]")] = ()
+    speed: Annotated[float, doc("along the path", "cm/s", ge=0.0)] = 0.0
+    trigger: Annotated[float, doc("a robot this close (centre to centre) starts it moving", "cm",
+                                  ge=0.0)] = const.TARGET_TRIGGER
 
 
 def check_targets(source: str, targets: tuple[TargetSpec, ...], width: float, height: float) -> None:
@@ -47,17 +48,18 @@ def check_targets(source: str, targets: tuple[TargetSpec, ...], width: float, he
 class ControllerConfig(Strict, frozen=True):
     """What a robot's controller is and how it is tuned (paper Sect. 5.2 defaults)."""
 
-    name: str = "paper"
-    w: Annotated[float, Meta(ge=0.0, le=1.5)] = const.INERTIA
-    c1: Annotated[float, Meta(ge=0.0, le=10.0)] = const.C1
-    c2: Annotated[float, Meta(ge=0.0, le=10.0)] = const.C2
-    v_max: Annotated[float, Meta(ge=0.1, le=const.V_MAX)] = const.V_MAX  # cm/s
-    sample_time: Annotated[float, Meta(ge=0.001, le=1.0)] = const.SAMPLE_TIME  # s, H
-    steer_gain: Annotated[float, Meta(ge=0.1, le=100.0)] = 4.0  # 1/s, turn rate per rad of error angle
-    obstacle_memory: AtLeast0 = 8.0  # s, how long a sensed obstacle is remembered
-    lookahead: AtLeast0 = 12.0  # cm, how far ahead "near an obstacle area" looks
-    resample: Annotated[int, Meta(ge=0)] = 10  # new rand(*) draws when the next position is near an obstacle
-    park_margin: AtLeast0 = 1.0  # cm inside the target edge where a robot stops
+    name: Annotated[str, doc("docs/algorithm.md; or your own: pkg.module:Class, file.py:Class (README)",
+                             choices=tuple(registry.BUILTIN))] = "paper"
+    w: Annotated[float, doc("PSO inertia", ge=0.0, le=1.5)] = const.INERTIA
+    c1: Annotated[float, doc("PSO cognitive (pBest) weight", ge=0.0, le=10.0)] = const.C1
+    c2: Annotated[float, doc("PSO social (gBest) weight", ge=0.0, le=10.0)] = const.C2
+    v_max: Annotated[float, doc("top wheel speed", "cm/s", ge=0.1, le=const.V_MAX)] = const.V_MAX
+    sample_time: Annotated[float, doc("H, the PSO step", "s", ge=0.001, le=1.0)] = const.SAMPLE_TIME
+    steer_gain: Annotated[float, doc("turn rate per rad of heading error", "1/s", ge=0.1, le=100.0)] = 4.0
+    obstacle_memory: Annotated[float, doc("how long a sensed obstacle is remembered", "s", ge=0.0)] = 8.0
+    lookahead: Annotated[float, doc("how far ahead 'near an obstacle' looks", "cm", ge=0.0)] = 12.0
+    resample: Annotated[int, doc("new random draws when the next position is near an obstacle", ge=0)] = 10
+    park_margin: Annotated[float, doc("inside the target edge where a robot stops", "cm", ge=0.0)] = 1.0
 
 
 def check_controller(c: ControllerConfig, source: str, key: str = "controller") -> ControllerConfig:
@@ -73,16 +75,16 @@ class SharingConfig(Strict, frozen=True):
     """How gBest claims travel between agents: who hears whom, and what the link does
     to a claim (agents/sharing.py applies it at each agent's receiving edge)."""
 
-    topology: Topology = "global"  # global: every agent; radius: within `radius`; ring: ids +-1; none: pBest only
-    radius: AtLeast0 = 50.0  # cm, receiver to claimer, for topology "radius"
-    loss: Annotated[float, Meta(ge=0.0, le=1.0)] = 0.0  # probability that one claim is lost on one link
-    delay: AtLeast0 = 0.0  # s simulated, added to every claim
-    jitter: AtLeast0 = 0.0  # s simulated, uniform extra delay in [0, jitter]
+    topology: Annotated[Topology, doc("who hears whose gBest claims")] = "global"
+    radius: Annotated[float, doc("receiver to claimer, for topology radius", "cm", ge=0.0)] = 50.0
+    loss: Annotated[float, doc("probability that one claim is lost on one link", ge=0.0, le=1.0)] = 0.0
+    delay: Annotated[float, doc("added to every claim", "s simulated", ge=0.0)] = 0.0
+    jitter: Annotated[float, doc("uniform extra delay in [0, jitter]", "s simulated", ge=0.0)] = 0.0
 
 
 class Arena(Loose, frozen=True):
-    width: Annotated[float, Meta(ge=10.0)] = const.ARENA_WIDTH  # cm
-    height: Annotated[float, Meta(ge=10.0)] = const.ARENA_HEIGHT  # cm
+    width: Annotated[float, doc(unit="cm", ge=10.0)] = const.ARENA_WIDTH
+    height: Annotated[float, doc(unit="cm", ge=10.0)] = const.ARENA_HEIGHT
 
 
 class Robots(Loose, frozen=True):

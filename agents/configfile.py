@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import msgspec
+from msgspec import Meta
 from msgspec import inspect as mi
 
 T = TypeVar("T")
@@ -34,6 +35,15 @@ class Loose(msgspec.Struct, frozen=True):
 
 class Strict(Loose, forbid_unknown_fields=True, frozen=True):
     """A table whose every key is known: any other is a typo and an error."""
+
+
+def doc(text: str = "", unit: str = "", *, ge: float | None = None, le: float | None = None, kind: str = "",
+        choices: tuple[str, ...] = (), shown: str = "") -> Meta:
+    """A key's bounds (checked) and what its reference says of it (swarm/scenario_ref.py
+    reads them back): its meaning, unit, a type name for arrays (`kind`), choices that
+    are not a Literal, a default described rather than a value (`shown`)."""
+    extra = {k: v for k, v in (("unit", unit), ("kind", kind), ("choices", choices), ("shown", shown)) if v}
+    return Meta(ge=ge, le=le, description=text or None, extra=extra or None)
 
 
 def fail(source: str, key: str, reason: str) -> ConfigError:
@@ -74,7 +84,7 @@ def _explain(text: str, data: dict[str, Any], shape: type) -> tuple[str, str]:
         known = sorted(fl.name for fl in _fields(_type_at(mi.type_info(shape), parts)))
         return field, f"unknown key (known: {', '.join(known)})"
     value = _value_at(data, parts)
-    if f := re.match(r"Expected `(\w+)`, got `(\w+)`", what):
+    if f := re.match(r"Expected `(\w+)(?: \| null)?`, got `(\w+)`", what):  # X | null: an X that may be left out
         return key, f"must be {_wanted(f[1], _type_at(mi.type_info(shape), parts))}, not {_GOT.get(f[2], f[2])}"
     if f := re.match(r"Expected `\w+` ([<>]=?) (\S+)", what):
         return key, f"must be {f[1]} {f[2]}, got {value!r}"
@@ -110,6 +120,8 @@ def _type_at(t: mi.Type, parts: list[str | int]) -> mi.Type:
 
 
 def _unwrap(t: mi.Type) -> mi.Type:
+    if isinstance(t, mi.Metadata):  # Annotated with a doc() that has no bounds
+        t = t.type
     if isinstance(t, mi.UnionType):  # X | None: the X
         return next((u for u in t.types if not isinstance(u, mi.NoneType)), t)
     return t

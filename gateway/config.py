@@ -5,12 +5,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TypeVar
+from typing import Annotated, Literal, TypeVar
 
+import msgspec
 from digi.xbee.models.address import XBee16BitAddress, XBee64BitAddress
+from msgspec import Meta
 
 from agents import const
-from agents.config import Table, ZenohConfig, read_toml
+from agents.config import ZenohConfig
+from agents.configfile import Strict, fail, load
 from agents.messages import Limits
 from gateway import frames, relay
 
@@ -53,45 +56,45 @@ class GatewayConfig:
         return Limits(const.ARENA_WIDTH, const.ARENA_HEIGHT, robots=max(self.ids) + 1)
 
 
-def _address(t: Table, key: str, parse: Callable[[str], A]) -> A:
+class _Radio(Strict, frozen=True):
+    baud: Literal[BAUDS] = 38400  # type: ignore[valid-type]
+    mode: Literal[relay.MODES] = relay.PACKED  # type: ignore[valid-type]
+    family: Literal[frames.FAMILIES] = frames.FAMILY_802154  # type: ignore[valid-type]
+    handshake: bool = True
+
+
+class _Robot(Strict, frozen=True):
+    id: Annotated[int, Meta(ge=0, le=0xFF)]  # a u8 in the radio payload
+    address: str
+    address16: str | None = None
+
+
+class RobotsFile(Strict, frozen=True):
+    radio: _Radio = msgspec.field(default_factory=_Radio)
+    robots: tuple[_Robot, ...] = ()
+
+
+def _address(src: str, key: str, text: str, parse: Callable[[str], A]) -> A:
     try:
-        return parse(t.text(key))
+        return parse(text)
     except ValueError as exc:
-        raise t.fail(key, str(exc)) from None
+        raise fail(src, key, str(exc)) from None
 
 
 def load_gateway_config(path: str | Path, port: str, zenoh: ZenohConfig) -> GatewayConfig:
-    t = read_toml(path)
-    t.reject_unknown({"radio", "robots"})
-    radio = t.table("radio")
-    radio.reject_unknown({"baud", "mode", "family", "handshake"})
-    baud = radio.whole("baud", 38400)
-    if baud not in BAUDS:
-        raise radio.fail("baud", f"must be one of {', '.join(map(str, BAUDS))}, got {baud}")
+    src, f = str(path), load(path, RobotsFile)
     robots: list[RobotRadio] = []
-    seen_ids: set[int] = set()
-    seen_addr: set[str] = set()
-    for r in t.tables("robots"):
-        r.reject_unknown({"id", "address", "address16"})
-        rid = r.whole("id", lo=0)
-        if rid > 0xFF:
-            raise r.fail("id", f"must be <= 255 (a u8 in the radio payload), got {rid}")
-        if rid in seen_ids:
-            raise r.fail("id", f"robot {rid} listed twice")
-        a64 = _address(r, "address", frames.address64)
-        if str(a64) in seen_addr:
-            raise r.fail("address", f"{a64} given to two robots")
+    for i, r in enumerate(f.robots):
+        if r.id in {rr.robot for rr in robots}:
+            raise fail(src, f"robots[{i}].id", f"robot {r.id} listed twice")
+        a64 = _address(src, f"robots[{i}].address", r.address, frames.address64)
+        if str(a64) in {str(rr.address64) for rr in robots}:
+            raise fail(src, f"robots[{i}].address", f"{a64} given to two robots")
         if a64 == frames.BROADCAST_64:
-            raise r.fail("address", "is the broadcast address")
-        a16 = _address(r, "address16", frames.address16) if r.has("address16") else None
-        seen_ids.add(rid)
-        seen_addr.add(str(a64))
-        robots.append(RobotRadio(rid, a64, a16))
+            raise fail(src, f"robots[{i}].address", "is the broadcast address")
+        a16 = None if r.address16 is None else _address(src, f"robots[{i}].address16", r.address16, frames.address16)
+        robots.append(RobotRadio(r.id, a64, a16))
     if not robots:
-        raise t.fail("robots", "at least one [[robots]] entry is needed")
-    return GatewayConfig(
-        port=port, robots=tuple(robots), zenoh=zenoh, baud=baud,
-        mode=radio.text("mode", relay.PACKED, relay.MODES),
-        family=radio.text("family", frames.FAMILY_802154, frames.FAMILIES),
-        handshake=radio.flag("handshake", True),
-    )
+        raise fail(src, "robots", "at least one [[robots]] entry is needed")
+    return GatewayConfig(port=port, robots=tuple(robots), zenoh=zenoh, baud=f.radio.baud, mode=f.radio.mode,
+                         family=f.radio.family, handshake=f.radio.handshake)

@@ -3,26 +3,25 @@ bounds, and docs/scenarios.md generated from it.
 
     .venv/bin/python -m swarm.scenario_ref > docs/scenarios.md
 
-The loader (world/scenario.py, agents/config.py) validates; this table
-describes. tests/test_scenario_ref.py holds the two together: every key the
-loader accepts is here (it records what the loader's unknown-key checks
-allow), each documented default is what the loader gives when the key is
-left out, each bound is one the loader enforces, and docs/scenarios.md is
-this module's output.
+The keys are read from the Structs the loader validates with (world/scenario.py
+`ScenarioFile`, agents/config.py): their types, defaults and bounds, and the
+meaning and unit each declares with `doc(...)`. So the reference cannot drift
+from what is enforced; tests/test_scenario_ref.py checks the loader carries each
+default into the `Scenario` and refuses a value past each bound.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+import types
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
-from agents import const, registry
-from agents.config import TOPOLOGIES, ControllerConfig, SharingConfig
-from world.scenario import CLOCKS, UNTILS, Scenario
+import msgspec
 
-_C, _S = ControllerConfig(), SharingConfig()
+from world.scenario import ScenarioFile
+
+TYPES = {float: "number", int: "integer", str: "string"}
 
 
 @dataclass(frozen=True)
@@ -35,76 +34,41 @@ class Key:
     hi: float | None = None
     choices: tuple[str, ...] = ()
     text: str = ""
-    get: Callable[[Scenario], Any] | None = None  # the loaded value, to check the default
 
 
-def _c(name: str, type_: str, unit: str, lo: float | None, hi: float | None, text: str) -> Key:
-    return Key(f"controller.{name}", type_, unit, getattr(_C, name), lo, hi, text=text,
-               get=lambda sc: getattr(sc.controller, name))
+def keys(shape: type, prefix: str = "") -> tuple[Key, ...]:
+    out: list[Key] = []
+    for f in msgspec.structs.fields(shape):
+        t, metas = f.type, []
+        if get_origin(t) is Annotated:
+            t, *metas = get_args(t)
+        if get_origin(t) in (Union, types.UnionType):  # X | None: an X that may be left out
+            t = next(a for a in get_args(t) if a is not type(None))
+        item = get_args(t)[0] if get_origin(t) is tuple and get_args(t)[1:] == (...,) else None
+        if isinstance(t, type) and issubclass(t, msgspec.Struct):
+            out += keys(t, f"{prefix}{f.name}.")
+        elif isinstance(item, type) and issubclass(item, msgspec.Struct):
+            out += keys(item, f"{prefix}{f.name}[].")
+        else:
+            m = metas[0] if metas else msgspec.Meta()
+            extra = m.extra or {}
+            default = (f.default_factory() if f.default_factory is not msgspec.NODEFAULT
+                       else None if f.default is msgspec.NODEFAULT else f.default)
+            out.append(Key(f"{prefix}{f.name}", extra.get("kind") or TYPES.get(t, "string"), extra.get("unit", ""),
+                           f"`{extra['shown']}`" if "shown" in extra else default, m.ge, m.le,
+                           get_args(t) if get_origin(t) is Literal else extra.get("choices", ()),
+                           m.description or ""))
+    return tuple(out)
 
 
-def _s(name: str, unit: str, lo: float | None, hi: float | None, text: str) -> Key:
-    return Key(f"sharing.{name}", "number", unit, getattr(_S, name), lo, hi, text=text,
-               get=lambda sc: getattr(sc.sharing, name))
-
-
-KEYS: tuple[Key, ...] = (
-    Key("name", "string", "", "`the file's stem`", text="the run's name in summaries and pictures"),
-    Key("seed", "integer", "", 0, text="seeds every random draw; `--seed` overrides it", get=lambda sc: sc.seed),
-    Key("time_limit", "number", "s simulated", 300.0, 1.0, text="the run stops here if not all reached",
-        get=lambda sc: sc.time_limit),
-    Key("arena.width", "number", "cm", const.ARENA_WIDTH, 10.0, get=lambda sc: sc.limits.width),
-    Key("arena.height", "number", "cm", const.ARENA_HEIGHT, 10.0, get=lambda sc: sc.limits.height),
-    Key("robots.count", "integer", "", 6, 1, get=lambda sc: sc.robots),
-    Key("robots.home", "[x0, y0, x1, y1]", "cm", None, text="where robots start; inside the arena, x0 < x1, y0 < y1"),
-    Key("robots.min_spacing", "number", "cm", 12.0, const.ROBOT_DIAMETER, text="between robot centres at the start",
-        get=lambda sc: sc.min_spacing),
-    Key("targets[].x", "number", "cm", None, text="centre; at least one [[targets]] table, inside the arena"),
-    Key("targets[].y", "number", "cm", None),
-    Key("targets[].radius", "number", "cm", 15.0, 1.0, get=lambda sc: sc.targets[0].radius),
-    Key("targets[].path", "[[x, y], ...]", "cm", "`[]`", text="waypoints after the centre: a moving target"),
-    Key("targets[].speed", "number", "cm/s", 0.0, 0.0, text="along the path", get=lambda sc: sc.targets[0].speed),
-    Key("targets[].trigger", "number", "cm", 15.0, 0.0, text="a robot this close (centre to centre) starts it moving",
-        get=lambda sc: sc.targets[0].trigger),
-    Key("obstacles[].rect", "[x0, y0, x1, y1]", "cm", None, text="one per [[obstacles]] table, inside the arena"),
-    Key("controller.name", "string", "", _C.name, choices=tuple(registry.BUILTIN),
-        text="docs/algorithm.md; or your own: pkg.module:Class, file.py:Class (README)",
-        get=lambda sc: sc.controller.name),
-    _c("w", "number", "", 0.0, 1.5, "PSO inertia"),
-    _c("c1", "number", "", 0.0, 10.0, "PSO cognitive (pBest) weight"),
-    _c("c2", "number", "", 0.0, 10.0, "PSO social (gBest) weight"),
-    _c("v_max", "number", "cm/s", 0.1, const.V_MAX, "top wheel speed"),
-    _c("sample_time", "number", "s", 0.001, 1.0, "H, the PSO step"),
-    _c("steer_gain", "number", "1/s", 0.1, 100.0, "turn rate per rad of heading error"),
-    _c("obstacle_memory", "number", "s", 0.0, None, "how long a sensed obstacle is remembered"),
-    _c("lookahead", "number", "cm", 0.0, None, "how far ahead 'near an obstacle' looks"),
-    _c("resample", "integer", "", 0, None, "new random draws when the next position is near an obstacle"),
-    _c("park_margin", "number", "cm", 0.0, None, "inside the target edge where a robot stops"),
-    Key("until", "string", "", "all-reached", choices=UNTILS,
-        text="when the run stops besides its time limit: every robot reached, or a moving target's path ended",
-        get=lambda sc: sc.until),
-    Key("hold", "number", "s simulated", 0.0, 0.0, text="the run goes on this long after `until` is met",
-        get=lambda sc: sc.hold),
-    Key("clock.mode", "string", "", "lockstep", choices=CLOCKS, text="`--lockstep` / `--realtime` override it",
-        get=lambda sc: sc.clock),
-    Key("clock.step", "number", "s", const.SAMPLE_TIME, 0.001, 1.0, text="simulated time per world step",
-        get=lambda sc: sc.step),
-    Key("clock.lockstep_timeout", "number", "s wall", const.LOCKSTEP_TIMEOUT, 0.01,
-        text="a command missing this long counts as stop", get=lambda sc: sc.lockstep_timeout),
-    Key("clock.command_timeout", "number", "s", const.COMMAND_TIMEOUT, 0.01,
-        text="a command older than this means stop", get=lambda sc: sc.command_timeout),
-    Key("sharing.topology", "string", "", _S.topology, choices=TOPOLOGIES, text="who hears whose gBest claims",
-        get=lambda sc: sc.sharing.topology),
-    _s("radius", "cm", 0.0, None, "receiver to claimer, for topology radius"),
-    _s("loss", "", 0.0, 1.0, "probability that one claim is lost on one link"),
-    _s("delay", "s simulated", 0.0, None, "added to every claim"),
-    _s("jitter", "s simulated", 0.0, None, "uniform extra delay in [0, jitter]"),
-)
+KEYS = keys(ScenarioFile)
 
 
 def _fmt(v: Any) -> str:
     if v is None:
         return "required"
+    if isinstance(v, tuple):  # an empty array
+        return str(list(v))
     if isinstance(v, str) and v.startswith("`"):
         return v.strip("`")
     return f"`{v!r}`" if isinstance(v, str) else f"`{v:g}`" if isinstance(v, float) else f"`{v}`"

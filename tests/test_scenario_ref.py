@@ -6,13 +6,12 @@ import re
 from pathlib import Path
 
 import pytest
-from msgspec import inspect as mi
 from swarmkit import ROOT, SCENARIOS
 
 from agents.config import ConfigError, read_toml
 from swarm import overrides, scenario_ref
 from swarm.sweep import dump_toml
-from world.scenario import ScenarioFile, load_scenario
+from world.scenario import Scenario, load_scenario
 
 FULL = [SCENARIOS / "paper-4-two-targets-obstacles.toml", SCENARIOS / "paper-5-moving-target.toml"]
 
@@ -22,24 +21,17 @@ def test_docs_scenarios_md_is_the_generated_reference() -> None:
         "regenerate: .venv/bin/python -m swarm.scenario_ref > docs/scenarios.md"
 
 
-def _keys(t: mi.Type, prefix: str = "") -> set[str]:
-    """Every dotted key a Struct accepts, "targets[]." for each table of an array of tables."""
-    if isinstance(t, mi.UnionType):
-        return set().union(*(_keys(u, prefix) for u in t.types))
-    if isinstance(t, mi.VarTupleType) and isinstance(t.item_type, mi.StructType):
-        return _keys(t.item_type, prefix.removesuffix(".") + "[].")
-    if isinstance(t, mi.StructType):
-        return set().union(*(_keys(f.type, f"{prefix}{f.name}.") for f in t.fields))
-    return {prefix.removesuffix(".")}
+def test_every_table_refuses_a_key_it_does_not_document(tmp_path: Path) -> None:
+    tables = {k.key.rpartition(".")[0] for k in scenario_ref.KEYS}
+    assert tables == {"", "arena", "robots", "targets[]", "obstacles[]", "controller", "clock", "sharing"}
+    for table in tables:
+        name = f"{table}.no_such_key".lstrip(".")
+        with pytest.raises(ConfigError, match=re.escape(name.replace("[]", "[0]")) + ": unknown key"):
+            _load_with(tmp_path, [f"{name.replace('[]', '.0')}=1"], FULL[0])  # FULL[0] has obstacles
 
 
-def test_every_key_the_loader_accepts_is_documented() -> None:
-    assert ScenarioFile.__struct_config__.forbid_unknown_fields
-    assert _keys(mi.type_info(ScenarioFile)) == {k.key for k in scenario_ref.KEYS}
-
-
-def _load_with(tmp: Path, sets: list[str]) -> None:
-    data = overrides.apply(read_toml(FULL[1]).data, sets)
+def _load_with(tmp: Path, sets: list[str], base: Path = FULL[1]) -> None:
+    data = overrides.apply(read_toml(base).data, sets)
     p = tmp / "s.toml"
     p.write_text(dump_toml(data))
     load_scenario(p)
@@ -56,13 +48,27 @@ def _drop(data: dict, dotted: str) -> dict:
     return data
 
 
-@pytest.mark.parametrize("key", [k for k in scenario_ref.KEYS if k.get is not None], ids=lambda k: k.key)
+# Where a file's key lands in the Scenario, where that is not under the same name.
+LANDS = {"arena.width": "limits.width", "arena.height": "limits.height", "robots.count": "robots",
+         "robots.min_spacing": "min_spacing", "clock.mode": "clock", "clock.step": "step",
+         "clock.lockstep_timeout": "lockstep_timeout", "clock.command_timeout": "command_timeout"}
+
+
+def _loaded(sc: Scenario, key: str) -> object:
+    v: object = sc
+    for part in LANDS.get(key, key).replace("[]", ".0").split("."):
+        v = v[int(part)] if part.isdigit() else getattr(v, part)  # type: ignore[index]
+    return v
+
+
+@pytest.mark.parametrize("key", [k for k in scenario_ref.KEYS if k.default is not None
+                                 and not str(k.default).startswith("`")], ids=lambda k: k.key)
 def test_each_documented_default_is_what_the_loader_gives(tmp_path: Path, key: scenario_ref.Key) -> None:
-    data = _drop(read_toml(FULL[1]).data, key.key)
+    # paper-5's moving target needs its path (until = "target-path-end")
+    data = _drop(read_toml(FULL[0] if key.key == "targets[].path" else FULL[1]).data, key.key)
     p = tmp_path / "s.toml"
     p.write_text(dump_toml(data))
-    assert key.get is not None
-    assert key.get(load_scenario(p)) == key.default
+    assert _loaded(load_scenario(p), key.key) == key.default
 
 
 @pytest.mark.parametrize("key", [k for k in scenario_ref.KEYS if k.lo is not None or k.hi is not None or k.choices],

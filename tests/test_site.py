@@ -93,3 +93,24 @@ def test_a_hil_site_starts_the_world_with_its_firmware_and_the_gateway_on_its_co
     f.write_text(HIL_SITE.format(rd=tmp_path / "run", src="tracker", sc=sc))
     with pytest.raises(ConfigError, match="needs the simulated world"):
         load_site(f)
+
+
+@pytest.mark.parametrize(("edit", "key", "reason"), [
+    (("[supervise]", "[supervise]\nbackof_first = 1.0"), "supervise.backof_first", "unknown key"),
+    (("backoff_max = 2.0", "backoff_max = -2.0"), "supervise.backoff_max", "must be >= 0.0, got -2.0"),
+    (('source = "world"', 'source = "camera"'), "pose.source", "must be one of"),
+    (('source = "world"', 'source = "tracker"'), "pose.arena", "is required"),
+    (('clock = "lockstep"', "clock = 1"), "pose.clock", "must be a string"),
+    (("[supervise]", "[agents]\nids = [0, 6]\n[supervise]"), "agents.ids", "robot 6 is not below the 6 robots"),
+    (('connect = []', 'connect = ["tcp/127.0.0.1:1"]'), "router.connect", "must use tls/ endpoints"),
+    (('connect = []', 'connect = []\ncertificate = "c.pem"'), "router.private_key", "is required"),
+    (("[supervise]", '[gateway]\nport = "loop://"\n[supervise]'), "gateway.robots", "is required"),
+])
+def test_a_bad_site_file_names_its_key_and_the_reason(tmp_path, edit, key, reason):
+    path = write_site(tmp_path)
+    text = path.read_text()
+    assert edit[0] in text
+    path.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ConfigError) as err:
+        load_site(path)
+    assert str(err.value).startswith(f"{path}: {key}: ") and reason in str(err.value), err.value

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated, Literal, get_args
 
 import msgspec
-from msgspec import Meta
 
 from agents import const
 from agents.config import (
@@ -20,7 +19,7 @@ from agents.config import (
     check_controller,
     check_targets,
 )
-from agents.configfile import Strict, fail, load
+from agents.configfile import Strict, doc, fail, load
 from agents.messages import Limits
 
 Clock = Literal["lockstep", "realtime"]
@@ -28,6 +27,7 @@ Until = Literal["all-reached", "target-path-end"]  # when a run stops, besides i
 CLOCKS: tuple[str, ...] = get_args(Clock)
 UNTILS: tuple[str, ...] = get_args(Until)
 Box = tuple[float, float, float, float]  # x0, y0, x1, y1 (cm)
+BOX = "[x0, y0, x1, y1]"
 
 
 @dataclass(frozen=True)
@@ -70,34 +70,39 @@ class _Arena(Arena, forbid_unknown_fields=True, frozen=True):
 
 
 class _Robots(Robots, forbid_unknown_fields=True, kw_only=True, frozen=True):
-    home: Box
-    min_spacing: Annotated[float, Meta(ge=const.ROBOT_DIAMETER)] = 12.0  # cm
+    home: Annotated[Box, doc("where robots start; inside the arena, x0 < x1, y0 < y1", "cm", kind=BOX)]
+    min_spacing: Annotated[float, doc("between robot centres at the start", "cm", ge=const.ROBOT_DIAMETER)] = 12.0
 
 
 class _Obstacle(Strict, frozen=True):
-    rect: Box
+    rect: Annotated[Box, doc("one per [[obstacles]] table, inside the arena", "cm", kind=BOX)]
 
 
 class _Clock(Strict, frozen=True):
-    mode: Clock = "lockstep"
-    step: Annotated[float, Meta(ge=0.001, le=1.0)] = const.SAMPLE_TIME  # s
-    lockstep_timeout: Annotated[float, Meta(ge=0.01)] = const.LOCKSTEP_TIMEOUT  # s wall
-    command_timeout: Annotated[float, Meta(ge=0.01)] = const.COMMAND_TIMEOUT  # s
+    mode: Annotated[Clock, doc("`--lockstep` / `--realtime` override it")] = "lockstep"
+    step: Annotated[float, doc("simulated time per world step", "s", ge=0.001, le=1.0)] = const.SAMPLE_TIME
+    lockstep_timeout: Annotated[float, doc("a command missing this long counts as stop", "s wall",
+                                           ge=0.01)] = const.LOCKSTEP_TIMEOUT
+    command_timeout: Annotated[float, doc("a command older than this means stop", "s",
+                                          ge=0.01)] = const.COMMAND_TIMEOUT
 
 
 class ScenarioFile(Strict, kw_only=True, frozen=True):
-    name: str | None = None  # default: the file's stem
-    seed: int = 0
-    time_limit: Annotated[float, Meta(ge=1.0)] = 300.0  # s simulated
+    """A scenario file's keys, in the order docs/scenarios.md lists them."""
+
+    name: Annotated[str | None, doc("the run's name in summaries and pictures", shown="the file's stem")] = None
+    seed: Annotated[int, doc("seeds every random draw; `--seed` overrides it")] = 0
+    time_limit: Annotated[float, doc("the run stops here if not all reached", "s simulated", ge=1.0)] = 300.0
     arena: _Arena = msgspec.field(default_factory=_Arena)
     robots: _Robots
     targets: tuple[TargetSpec, ...] = ()
     obstacles: tuple[_Obstacle, ...] = ()
     controller: ControllerConfig = msgspec.field(default_factory=ControllerConfig)
+    until: Annotated[Until, doc("when the run stops besides its time limit: every robot reached, or a moving "
+                                "target's path ended")] = "all-reached"
+    hold: Annotated[float, doc("the run goes on this long after `until` is met", "s simulated", ge=0.0)] = 0.0
     clock: _Clock = msgspec.field(default_factory=_Clock)
     sharing: SharingConfig = msgspec.field(default_factory=SharingConfig)
-    until: Until = "all-reached"
-    hold: Annotated[float, Meta(ge=0.0)] = 0.0  # s simulated
 
 
 def _rect(src: str, key: str, box: Box, limits: Limits) -> Rect:
