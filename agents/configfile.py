@@ -7,8 +7,7 @@ in one call, and msgspec's error is put into the house's one-line form,
 loader of each file and raise `fail(...)`.
 
 `Table` is the older hand validator, still used by the files not yet declared
-as Structs (hil/config.py, swarm/sweep.py, swarm/site.py, gateway/config.py,
-tracker/calibrate.py).
+as Structs (hil/config.py, swarm/sweep.py, swarm/site.py, tracker/calibrate.py).
 """
 
 from __future__ import annotations
@@ -85,7 +84,9 @@ def _explain(text: str, data: dict[str, Any], shape: type) -> tuple[str, str]:
         return field, f"unknown key (known: {', '.join(known)})"
     value = _value_at(data, parts)
     if f := re.match(r"Expected `(\w+)(?: \| null)?`, got `(\w+)`", what):  # X | null: an X that may be left out
-        return key, f"must be {_wanted(f[1], _type_at(mi.type_info(shape), parts))}, not {_GOT.get(f[2], f[2])}"
+        items = getattr(_type_at(mi.type_info(shape), parts), "item_type", None)
+        wanted = "an array of tables ([[...]])" if isinstance(items, mi.StructType) else _NAMES.get(f[1], f[1])
+        return key, f"must be {wanted}, not {_GOT.get(f[2], f[2])}"
     if f := re.match(r"Expected `\w+` ([<>]=?) (\S+)", what):
         return key, f"must be {f[1]} {f[2]}, got {value!r}"
     if f := re.match(r"Expected `array` of length (\d+), got (\d+)", what):
@@ -97,33 +98,15 @@ def _explain(text: str, data: dict[str, Any], shape: type) -> tuple[str, str]:
     return key, what[:1].lower() + what[1:]
 
 
-def _wanted(name: str, t: mi.Type) -> str:
-    """'an array of tables ([[...]])' where the array holds tables, else its plain name."""
-    items = getattr(t, "item_type", None) or next(iter(getattr(t, "item_types", ())), None)
-    if name == "array" and isinstance(items, mi.StructType):
-        return "an array of tables ([[...]])"
-    if name == "array" and isinstance(items, (mi.FloatType, mi.IntType)):
-        return "an array of numbers"
-    return _NAMES.get(name, name)
-
-
 def _type_at(t: mi.Type, parts: list[str | int]) -> mi.Type:
-    for p in parts:
-        t = _unwrap(t)
+    """The type declared at `parts` below `t`, without its doc() or `| None`."""
+    for p in [*parts, None]:
+        while isinstance(t, (mi.Metadata, mi.UnionType)):
+            t = t.type if isinstance(t, mi.Metadata) else next(u for u in t.types if not isinstance(u, mi.NoneType))
         if isinstance(p, str):
             t = next((f.type for f in _fields(t) if f.name == p), mi.AnyType())
-        elif isinstance(t, mi.TupleType):
-            t = t.item_types[p]
-        else:
-            t = getattr(t, "item_type", mi.AnyType())
-    return _unwrap(t)
-
-
-def _unwrap(t: mi.Type) -> mi.Type:
-    if isinstance(t, mi.Metadata):  # Annotated with a doc() that has no bounds
-        t = t.type
-    if isinstance(t, mi.UnionType):  # X | None: the X
-        return next((u for u in t.types if not isinstance(u, mi.NoneType)), t)
+        elif p is not None:
+            t = t.item_types[p] if isinstance(t, mi.TupleType) else getattr(t, "item_type", mi.AnyType())
     return t
 
 

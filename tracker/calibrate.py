@@ -11,15 +11,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
 
 import cv2
 import numpy as np
-from msgspec import Meta
 
 from agents.bus import Stop
-from agents.config import ConfigError
-from agents.configfile import Strict, fail, load
+from agents.config import ConfigError, read_toml
 from tracker import geometry as g
 from tracker.detect import dictionary
 
@@ -73,30 +70,17 @@ def save_calibration(path: Path, intr: g.Intrinsics, rms: float, views: int, boa
         f"rms = {float(rms)!r}  # px, reprojection error of the fit\n")
 
 
-class _Camera(Strict, frozen=True):
-    width: Annotated[int, Meta(ge=1)]  # px
-    height: Annotated[int, Meta(ge=1)]  # px
-    fx: Annotated[float, Meta(ge=1.0)]  # px
-    fy: Annotated[float, Meta(ge=1.0)]
-    cx: Annotated[float, Meta(ge=0.0)]
-    cy: Annotated[float, Meta(ge=0.0)]
-    dist: tuple[float, ...]  # OpenCV order: k1, k2, p1, p2, k3, ...
-    rms: float | None = None  # px, written for the reader, not used
-
-
-class CalibrationFile(Strict, frozen=True):
-    camera: _Camera
-
-
 def load_calibration(path: Path) -> g.Intrinsics:
-    c = load(path, CalibrationFile).camera
-    for key, v, top in (("cx", c.cx, c.width), ("cy", c.cy, c.height)):
-        if v > top:
-            raise fail(str(path), f"camera.{key}", f"must be <= {float(top)}, got {v}")
-    if len(c.dist) not in (4, 5, 8, 12, 14):
-        raise fail(str(path), "camera.dist", f"OpenCV takes 4, 5, 8, 12 or 14 coefficients, got {len(c.dist)}")
-    k = np.array([[c.fx, 0, c.cx], [0, c.fy, c.cy], [0, 0, 1]])
-    return g.Intrinsics(k, np.array(c.dist), (c.width, c.height))
+    t = read_toml(path)
+    c = t.table("camera")
+    c.reject_unknown({"width", "height", "fx", "fy", "cx", "cy", "dist", "rms"})
+    w, h = c.whole("width", lo=1), c.whole("height", lo=1)
+    fx, fy = c.num("fx", lo=1.0), c.num("fy", lo=1.0)
+    cx, cy = c.num("cx", lo=0.0, hi=float(w)), c.num("cy", lo=0.0, hi=float(h))
+    dist = c.nums("dist")
+    if len(dist) not in (4, 5, 8, 12, 14):
+        raise c.fail("dist", f"OpenCV takes 4, 5, 8, 12 or 14 coefficients, got {len(dist)}")
+    return g.Intrinsics(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), np.array(dist), (w, h))
 
 
 def collect(frames: list[np.ndarray], spec: BoardSpec) -> tuple[list[np.ndarray], list[np.ndarray]]:
