@@ -80,6 +80,8 @@ def main() -> int:
     print("|---|---|---|")
     print(f"| hand validator ({a.ref}) | {h * 1e3:.3f} | 1.00 |")
     print(f"| msgspec Structs (this tree) | {t * 1e3:.3f} | {t / h:.2f} |")
+    ratios = sorted(b / a for a, b in zip(hand, typed, strict=True))
+    print(f"paired ratio per round: {ratios[0]:.2f} .. {ratios[-1]:.2f}")
     return 0
 
 
