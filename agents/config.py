@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, get_args
 
 import msgspec
-from msgspec import Meta
 
 from agents import const, registry
 from agents.configfile import ConfigError, Loose, Strict, Table, doc, fail, load, read_toml
@@ -88,7 +87,7 @@ class Arena(Loose, frozen=True):
 
 
 class Robots(Loose, frozen=True):
-    count: Annotated[int, Meta(ge=1)] = 6
+    count: Annotated[int, doc(ge=1)] = 6
 
 
 class AgentFile(Loose, kw_only=True, frozen=True):
