@@ -86,6 +86,10 @@ class Arena(Loose, frozen=True):
     height: Annotated[float, doc(unit="cm", ge=10.0)] = const.ARENA_HEIGHT
 
 
+class ArenaTable(Arena, forbid_unknown_fields=True, frozen=True):
+    """`[arena]` in a file that is the arena's own (a scenario, the tracker's arena): no other keys."""
+
+
 class Robots(Loose, frozen=True):
     count: Annotated[int, doc(ge=1)] = 6
 
@@ -149,6 +153,6 @@ def load_agent_config(path: str | Path, robot: int, zenoh: ZenohConfig, seed: in
 
 
 # ConfigError, Table and read_toml are agents.configfile's, named here too for the loaders that import them from here.
-__all__ = ["TOPOLOGIES", "AgentConfig", "AgentFile", "Arena", "ConfigError", "ControllerConfig", "Robots",
+__all__ = ["TOPOLOGIES", "AgentConfig", "AgentFile", "Arena", "ArenaTable", "ConfigError", "ControllerConfig", "Robots",
            "SharingConfig", "Table", "TargetSpec", "ZenohConfig", "check_controller", "check_targets",
            "load_agent_config", "load_limits", "read_toml"]

@@ -16,7 +16,7 @@ import cv2
 import msgspec
 from msgspec import Meta
 
-from agents.config import Arena, ConfigError, ControllerConfig, TargetSpec, check_targets
+from agents.config import ArenaTable, ConfigError, ControllerConfig, TargetSpec, check_targets
 from agents.configfile import Strict, fail, load
 from agents.messages import Limits, Target
 
@@ -110,7 +110,7 @@ class _Tracker(Strict, frozen=True):
 class ArenaFile(Strict, kw_only=True, frozen=True):
     name: str = ""
     seed: int = 0
-    arena: Arena = msgspec.field(default_factory=Arena)
+    arena: ArenaTable = msgspec.field(default_factory=ArenaTable)
     markers: _Markers = msgspec.field(default_factory=_Markers)
     corners: _Corners = msgspec.field(default_factory=_Corners)
     robots: _Robots = msgspec.field(default_factory=_Robots)
@@ -120,10 +120,9 @@ class ArenaFile(Strict, kw_only=True, frozen=True):
     controller: ControllerConfig = msgspec.field(default_factory=ControllerConfig)
 
 
-def _check_ids(src: str, key: str, ids: tuple[int, ...], dict_size: int) -> None:
-    for i, v in enumerate(ids):
-        if not 0 <= v < dict_size:
-            raise fail(src, f"{key}[{i}]", f"marker id {v!r} is not in 0..{dict_size - 1}")
+def _check_id(src: str, key: str, v: int, dict_size: int) -> None:
+    if not 0 <= v < dict_size:
+        raise fail(src, key, f"marker id {v!r} is not in 0..{dict_size - 1}")
 
 
 def load_arena(path: str | Path) -> ArenaConfig:
@@ -133,7 +132,7 @@ def load_arena(path: str | Path) -> ArenaConfig:
 
     corners = [FixedMarker(m.id, m.x, m.y, math.radians(m.heading)) for m in f.corners.markers]
     for i, c in enumerate(corners):
-        _check_ids(src, f"corners.markers[{i}].id", (c.id,), dict_size)
+        _check_id(src, f"corners.markers[{i}].id", c.id, dict_size)
     if len(corners) < 3:
         raise fail(src, "corners.markers", f"needs at least 3 fixed markers ([[corners.markers]]), got {len(corners)}")
     if len({c.id for c in corners}) != len(corners):
@@ -146,7 +145,8 @@ def load_arena(path: str | Path) -> ArenaConfig:
     rt = f.robots
     if not rt.markers:
         raise fail(src, "robots.markers", "is required: an array of marker ids, robot i wears the i-th")
-    _check_ids(src, "robots.markers", rt.markers, dict_size)
+    for i, v in enumerate(rt.markers):
+        _check_id(src, f"robots.markers[{i}]", v, dict_size)
     if len(set(rt.markers)) != len(rt.markers):
         raise fail(src, "robots.markers", "two robots wear the same marker id")
     shared = set(rt.markers) & {c.id for c in corners}

@@ -10,7 +10,7 @@ import msgspec
 
 from agents import const
 from agents.config import (
-    Arena,
+    ArenaTable,
     ConfigError,
     ControllerConfig,
     Robots,
@@ -65,10 +65,6 @@ class Scenario:
 
 # --- the file's shape (docs/scenarios.md, swarm/scenario_ref.py) ------------------------
 
-class _Arena(Arena, forbid_unknown_fields=True, frozen=True):
-    pass
-
-
 class _Robots(Robots, forbid_unknown_fields=True, kw_only=True, frozen=True):
     home: Annotated[Box, doc("where robots start; inside the arena, x0 < x1, y0 < y1", "cm", kind=BOX)]
     min_spacing: Annotated[float, doc("between robot centres at the start", "cm", ge=const.ROBOT_DIAMETER)] = 12.0
@@ -93,7 +89,7 @@ class ScenarioFile(Strict, kw_only=True, frozen=True):
     name: Annotated[str | None, doc("the run's name in summaries and pictures", shown="the file's stem")] = None
     seed: Annotated[int, doc("seeds every random draw; `--seed` overrides it")] = 0
     time_limit: Annotated[float, doc("the run stops here if not all reached", "s simulated", ge=1.0)] = 300.0
-    arena: _Arena = msgspec.field(default_factory=_Arena)
+    arena: ArenaTable = msgspec.field(default_factory=ArenaTable)
     robots: _Robots
     targets: tuple[TargetSpec, ...] = ()
     obstacles: tuple[_Obstacle, ...] = ()

@@ -32,6 +32,9 @@ def test_the_deployed_arena_file_is_also_an_agent_site_file():
     (("x = 160.0", "x = 260.0"), "targets[0].x"),
     (("drop_after = 2.0", "drop_afte = 2.0"), "tracker.drop_afte: unknown key"),
     (("[arena]", "[arena\n"), "not valid TOML"),
+    (("id = 1\n", "id = 60\n"), "corners.markers[1].id: marker id 60 is not in 0..49"),
+    (("width = 200.0", "width = 200.0\ndepth = 1.0"), "arena.depth: unknown key"),
+    (("\n[arena]\n", "\n[controller]\nw = 2.0\n[arena]\n"), "controller.w: must be <= 1.5"),  # the agents' keys
 ])
 def test_bad_arena_files_name_the_key_and_the_reason(tmp_path, edit, needle):
     p = tmp_path / "arena.toml"
