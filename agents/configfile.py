@@ -50,16 +50,12 @@ def fail(source: str, key: str, reason: str) -> ConfigError:
 
 
 def load(path: str | Path, shape: type[T]) -> T:
-    return convert(read_toml(path).data, shape, str(path))
-
-
-def convert(data: dict[str, Any], shape: type[T], source: str, prefix: str = "") -> T:
-    """`data` as `shape`; a ConfigError naming `source` and the key if it does not fit."""
+    """The TOML file at `path` as `shape`; a ConfigError naming the file and the key if it does not fit."""
+    data = read_toml(path).data
     try:
         return msgspec.convert(data, shape)
     except msgspec.ValidationError as exc:
-        key, reason = _explain(str(exc), data, shape)
-        raise fail(source, prefix + key, reason) from None
+        raise fail(str(path), *_explain(str(exc), data, shape)) from None
 
 
 # --- msgspec's errors in the house's words ----------------------------------------
