@@ -161,7 +161,8 @@ def load_arena(path: str | Path) -> ArenaConfig:
     if len(tm.ids) > len(f.targets):
         raise fail(src, "target_markers.ids", f"must be an array of at most {len(f.targets)} marker ids "
                    "(target j wears the j-th)")
-    _check_ids(src, "target_markers.ids", tm.ids, dict_size)
+    for j, v in enumerate(tm.ids):
+        _check_id(src, f"target_markers.ids[{j}]", v, dict_size)
     taken = set(rt.markers) | {c.id for c in corners}
     if set(tm.ids) & taken or len(set(tm.ids)) != len(tm.ids):
         raise fail(src, "target_markers.ids", "a target marker id is used twice, or by a robot or a fixed marker")
