@@ -5,10 +5,12 @@ the nodes were given; so a claim put before a command reaches every agent
 before the frame that command led to, as through the router. Tokens become
 `Alive` events in the same FIFO; gets are answered at once by every node's
 queryables, once per selector for nodes that ask together. Time is virtual: it
-stands still while messages flow and jumps to the next timer when the bus is
-quiet, so a silent node (a frozen agent) times out as it would, in no wall time
-at all. Loss and delay of gBest claims are
-the agents' own edges' (agents/sharing.py), seeded, as in every mode.
+jumps to the next timer when the bus is quiet, so a silent node (a frozen agent)
+times out as it would, in no wall time at all; and it moves on with a `clock` (a
+lockstep world's simulated time) while messages flow, as wall time passes over
+Zenoh, so timers fall due mid-run (a vanished token is judged LOSS_CONFIRM after
+it went, not at the run's end). Loss and delay of gBest claims are the agents'
+own edges' (agents/sharing.py), seeded, as in every mode.
 """
 
 from __future__ import annotations
@@ -23,10 +25,14 @@ Tap = Callable[[str, bytes, float], None]
 
 
 class MemoryBus:
-    def __init__(self, nodes: list[Node], tap: Tap | None = None) -> None:
+    def __init__(self, nodes: list[Node], tap: Tap | None = None, clock: Callable[[], float] | None = None) -> None:
         self.nodes = list(nodes)
         self.tap = tap
         self.now = 0.0
+        # What `clock` gains is added to the bus's time (a difference, so timeouts the
+        # bus jumped over are not taken back).
+        self.clock = clock
+        self._clock_at = clock() if clock is not None else 0.0
         self.queue: deque[tuple[Node | None, Put | Alive]] = deque()
         self.tokens: set[str] = set()
         self.puts = 0
@@ -60,20 +66,27 @@ class MemoryBus:
         while not (until() if until else (not self.queue and all(n.finished for n in self._live()))):
             if self.queue:
                 self._deliver(*self.queue.popleft())
+                if self.clock is not None and (gain := self.clock() - self._clock_at) > 0:
+                    self.now += gain
+                    self._clock_at += gain
+                    self._fire()
                 continue
             wake = min((n.wake_at() for n in self._live()), default=NEVER)
             if wake == NEVER:
                 break  # nothing will ever happen again
             self.now = max(self.now, wake)
-            for n in self._live():
-                if n.wake_at() <= self.now:
-                    self._apply(n, n.tick(self.now))
+            self._fire()
         if until is not None:
             return
         for n in self._live():
             self._apply(n, n.stop(self.now))
         while self.queue:
             self._deliver(*self.queue.popleft())
+
+    def _fire(self) -> None:
+        for n in self._live():
+            if n.wake_at() <= self.now:
+                self._apply(n, n.tick(self.now))
 
     # --- faults a test can cause --------------------------------------------------
     def kill(self, node: Node) -> None:

@@ -17,7 +17,7 @@ from agents.membus import MemoryBus
 from agents.messages import Frame, GBest
 from agents.node import AgentNode
 from world.core import WorldNode, WorldOptions
-from world.local import run_local, swarm_nodes
+from world.local import run_local, swarm_bus, swarm_nodes
 from world.scenario import load_scenario
 
 PAPER1 = SCENARIOS / "paper-1-one-target.toml"
@@ -47,7 +47,7 @@ def test_garbage_on_every_key_every_step_changes_nothing_and_is_counted_where_it
                 for j in JUNK:
                     bus.inject(k, j)
 
-    bus = MemoryBus([*agents, world], tap=after_each_frame)
+    bus = swarm_bus(world, agents, after_each_frame)
     bus.run()
     s = world.summary
     assert s is not None

@@ -17,7 +17,7 @@ from agents.node import AGENT_FIGURES, AgentNode
 from agents.runtime import Get, Node, Put, Token
 from agents.sharing import AHEAD_MAX, HELD_MAX, Edge
 from world.core import WorldNode, WorldOptions
-from world.local import run_local, swarm_nodes
+from world.local import run_local, swarm_bus, swarm_nodes
 from world.scenario import load_scenario
 
 LIM = Limits(200.0, 150.0, 6, 1)
@@ -146,10 +146,15 @@ def test_the_memory_bus_run_is_the_in_process_run_and_repeats_exactly():
 
 def test_a_killed_agent_is_lost_and_its_robot_stops_while_the_rest_go_on():
     world, agents = swarm(4.0)
-    bus = MemoryBus([*agents, world])
+    bus = swarm_bus(world, agents)
     bus.run(until=lambda: world.arena.k >= 25)
     bus.kill(agents[2])
     at = world.arena.state[2, :2].copy()
+    # The bus's clock moves with the world: the loss is confirmed LOSS_CONFIRM (0.1 s)
+    # after the token went at 1.00 s, at the first step past 1.10 s, not at the run's end.
+    bus.pump(until=lambda: bool(world.lost))
+    assert (world.lost, world.arena.k, round(bus.now, 6)) == ([2], 28, 1.12)
+    assert [a.peers_lost for a in agents] == [1, 1, 0, 1, 1, 1]
     bus.pump()
     assert world.summary is not None and world.summary["lost_agents"] == [2]
     assert world.summary["missed_commands"] == 0
@@ -159,7 +164,7 @@ def test_a_killed_agent_is_lost_and_its_robot_stops_while_the_rest_go_on():
 
 def test_a_frozen_agent_costs_its_commands_but_not_the_run():
     world, agents = swarm(2.0)
-    bus = MemoryBus([*agents, world])
+    bus = swarm_bus(world, agents)
     bus.run(until=lambda: world.arena.k >= 10)
     bus.freeze(agents[4])  # SIGSTOP: its token stays, it answers nothing
     bus.pump()
@@ -170,7 +175,7 @@ def test_a_frozen_agent_costs_its_commands_but_not_the_run():
 
 def test_a_router_outage_holds_the_run_and_agents_that_return_carry_on():
     world, agents = swarm(2.0)
-    bus = MemoryBus([*agents, world])
+    bus = swarm_bus(world, agents)
     bus.run(until=lambda: world.arena.k >= 10)
     bus.link(False)
     bus.pump(until=lambda: world.phase == "held")
@@ -183,7 +188,7 @@ def test_a_router_outage_holds_the_run_and_agents_that_return_carry_on():
 
 def test_a_forged_claim_is_refused_by_every_agent():
     world, agents = swarm(1.0)
-    bus = MemoryBus([*agents, world])
+    bus = swarm_bus(world, agents)
     bus.run(until=lambda: world.arena.k >= 10)
     bus.inject(keys.gbest_key(0), GBest(0, 1, 0.0, 160.0, 110.0, 9 * 0.04, 9).encode())
     bus.pump()
@@ -221,7 +226,7 @@ def test_a_checkpoint_replays_to_the_same_arena_and_survives_a_cut_line_and_anot
     world = WorldNode(sc, WorldOptions(), lambda w, c: ck.log(w.arena.k - 1, c, w.missed, w.lost, w.outages, []),
                       arena=ck.resume().arena)
     _, agents = swarm_nodes(sc)
-    bus = MemoryBus([*agents, world])
+    bus = swarm_bus(world, agents)
     bus.run(until=lambda: world.arena.k >= 30)
     ck.close(finished=False)
     again = Checkpoint(path, sc).resume()

@@ -140,11 +140,10 @@ def test_parse_ids():
 
 def _swarm_run(sc):
     """Trail, summary and every agent's figures and gBest of an in-process run."""
-    from agents.membus import MemoryBus
-    from world.local import swarm_nodes
+    from world.local import swarm_bus, swarm_nodes
 
     world, agents = swarm_nodes(sc)
-    MemoryBus([*agents, world]).run()
+    swarm_bus(world, agents).run()
     figures = [(a.stats().figures, a.stats().dropped, sorted(a.core.gbest.items())) for a in agents]
     return np.array(world.arena.trail), world.summary, figures, agents
 

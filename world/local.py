@@ -18,8 +18,9 @@ from typing import Any
 from agents.config import AgentConfig
 from agents.host import hosted
 from agents.membus import MemoryBus
+from agents.membus import Tap as BusTap
 from agents.node import AgentNode
-from agents.runtime import Node, calm_gc
+from agents.runtime import calm_gc
 from world.core import WorldNode, WorldOptions
 from world.scenario import Scenario
 from world.sim import Arena
@@ -36,13 +37,20 @@ def swarm_nodes(sc: Scenario, together: bool = True) -> tuple[WorldNode, list[Ag
     return world, hosted(cfgs, together=together) if cfgs else []
 
 
+def swarm_bus(world: WorldNode, agents: list[AgentNode], tap: BusTap | None = None) -> MemoryBus:
+    """The bus a world and its agents run on: in lockstep its clock moves on with the
+    world's simulated time (a step costs its 40 ms), so a timer such as a vanished
+    token's loss confirmation falls due during the run, as wall time passes over Zenoh."""
+    clock = (lambda: world.arena.t) if world.sc.clock == "lockstep" else None
+    return MemoryBus([*agents, world], tap, clock)
+
+
 def run_local(sc: Scenario, out: Path | None = None, tap: Tap | None = None) -> tuple[dict[str, Any], Arena]:
     world, agents = swarm_nodes(sc)
-    nodes: list[Node] = [*agents, world]
     ns = None if tap is None else (lambda key, data, _now: tap(key, data, round(world.arena.t * 1e9)))
     wall0 = time.monotonic()
     with calm_gc(sc.robots):
-        MemoryBus(nodes, ns).run()
+        swarm_bus(world, agents, ns).run()
     wall = time.monotonic() - wall0
     assert world.summary is not None
     summary = world.summary | {"mode": "in-process", "wall_time_s": round(wall, 3),
