@@ -14,7 +14,7 @@ from agents.config import AgentConfig, SharingConfig
 from agents.membus import MemoryBus
 from agents.messages import Frame, GBest, Limits, Pose, RunEnd, SensorReport, Target, WheelCommand
 from agents.node import AGENT_FIGURES, AgentNode
-from agents.runtime import Get, Node, Put, Token
+from agents.runtime import Alive, Get, Link, Node, Put, Token
 from agents.sharing import AHEAD_MAX, HELD_MAX, Edge
 from world.core import WorldNode, WorldOptions
 from world.local import run_local, swarm_bus, swarm_nodes
@@ -184,6 +184,30 @@ def test_a_router_outage_holds_the_run_and_agents_that_return_carry_on():
     bus.pump()
     assert world.summary is not None and world.summary["lost_agents"] == []
     assert len(world.summary["router_outages"]) == 1 and world.arena.k == 50 and k >= 10
+
+
+def test_a_router_whose_token_deletes_come_before_its_link_loss_still_holds_the_run():
+    # Zenoh delivers a dead router's token deletes while its session still lists the
+    # router (world/core.py on_link): the agents look dead, the step waits for nobody.
+    world = WorldNode(dataclasses.replace(load_scenario(PAPER1, 5), time_limit=2.0))
+    world.start(0.0)
+    agent_keys = [keys.alive_key(keys.ROLE_AGENT, i) for i in range(6)]
+    for k in agent_keys:
+        world.on_alive(Alive(k, True), 0.0)
+    assert world.phase == "running" and world.arena.k == 0
+    for k in agent_keys:
+        out = world.on_alive(Alive(k, False), 0.010)
+    assert world.arena.k == 1 and sorted(world.suspects) == list(range(6))
+    assert [p.key for p in out if isinstance(p, Put)][-1] == keys.FRAME  # step 1 put, waiting for nobody
+    assert world.on_link(Link(False), 0.012) == []  # step 1 done with nobody, held before step 2
+    assert (world.phase, world.arena.k, world.unheard, world.suspects) == ("held", 2, set(range(6)), {})
+    # The router is back within a second, before a lockstep timeout; so are the agents.
+    assert world.on_link(Link(True), 1.0) == [] and world.phase == "rejoin"
+    for k in agent_keys:
+        out = world.on_alive(Alive(k, True), 1.5)
+    assert world.phase == "running" and world.lost == []
+    assert world.outages == [{"at_s": 0.08, "router_down_s": 0.988, "rejoined_s": 1.488}]
+    assert [p.key for p in out if isinstance(p, Put)][-1] == keys.FRAME and world.arena.k == 2
 
 
 def test_a_forged_claim_is_refused_by_every_agent():

@@ -12,6 +12,7 @@ import logging
 
 from agents.const import LOSS_CONFIRM, REJOIN_WAIT
 from agents.runtime import Link, Output
+from world.scenario import Scenario
 from world.sim import Arena
 
 log = logging.getLogger(__name__)
@@ -21,6 +22,7 @@ class Survival:
     """Mixed into WorldNode: the membership and outage half of its state machine."""
 
     arena: Arena
+    sc: Scenario
     alive: set[int]
     ever_alive: set[int]
     waiting: set[int]
@@ -35,6 +37,9 @@ class Survival:
     back_at: float
 
     def _next(self, now: float, tick: float | None = None) -> list[Output]:
+        raise NotImplementedError
+
+    def _advance(self, now: float) -> list[Output]:
         raise NotImplementedError
 
     def _token_change(self, robot: int, alive: bool, now: float) -> None:
@@ -56,8 +61,16 @@ class Survival:
 
     def on_link(self, event: Link, now: float) -> list[Output]:
         self.linked = event.up
-        if event.up and self.phase == "held":
-            return self._router_back(now)
+        if event.up:
+            return self._router_back(now) if self.phase == "held" else []
+        # Zenoh hands over the dead router's token deletes before its session lets go of
+        # the router (measured: ~0.5 ms earlier, more under load), so the agents may
+        # already be suspects, and a lockstep step may wait for nobody: hold now, or the
+        # router could be back before that step's timeout and the outage pass unrecorded.
+        self.unheard.update(self.suspects)
+        self.suspects.clear()
+        if self.phase == "running" and self.sc.clock == "lockstep" and not self.waiting:
+            return self._advance(now)
         return []
 
     def _confirm_losses(self, now: float, final: bool = False) -> None:
