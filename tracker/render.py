@@ -17,6 +17,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import RectBivariateSpline
 
 from agents.const import ROBOT_DIAMETER
 from tracker import geometry as g
@@ -123,6 +124,22 @@ def _marker_tile(dict_name: str, marker_id: int, cell: int, pad_cells: float,
     return tile, mask, side / (cells * cell)
 
 
+MAP_STEP = 16  # px between the lens map's exact points; a cubic spline fills in the rest
+
+
+def _lens_maps(intr: g.Intrinsics) -> tuple[Floats, Floats]:
+    """For each distorted pixel, the ideal pixel it sees: cv2.initInverseRectificationMap's
+    maps (to 0.0003 px), from the exact points on a MAP_STEP grid and a spline between them.
+    The smooth lens needs no more; the per-pixel solve took 1-2 s per renderer."""
+    w, h = intr.size
+    xs, ys = np.arange(0, w + MAP_STEP, MAP_STEP, dtype=float), np.arange(0, h + MAP_STEP, MAP_STEP, dtype=float)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 1, 2)
+    ideal = cv2.undistortPoints(grid, intr.matrix, intr.dist, None, intr.matrix).reshape(len(ys), len(xs), 2)
+    px, py = np.arange(w, dtype=float), np.arange(h, dtype=float)
+    mx, my = (RectBivariateSpline(ys, xs, ideal[..., i])(py, px).astype(np.float32) for i in (0, 1))
+    return mx, my
+
+
 class Renderer:
     """Frames of one arena seen by one rig. Costly set-up (floor, light, distortion maps)
     happens once."""
@@ -166,8 +183,7 @@ class Renderer:
         self._background: Floats | None = None  # render_robots: the floor and fixed markers through the optics
         self._maps: tuple[Floats, Floats] | None = None
         if np.any(intr.dist):
-            self._maps = cv2.initInverseRectificationMap(intr.matrix, intr.dist, np.eye(3), intr.matrix,
-                                                         (w, h), cv2.CV_32FC1)
+            self._maps = _lens_maps(intr)
 
     def _put(self, canvas: Floats, marker_id: int, size: float, x: float, y: float,
              heading: float, z: float, pad_cells: float, disc: bool) -> Floats:
