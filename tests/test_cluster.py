@@ -51,6 +51,9 @@ def cluster(fleet: Fleet) -> Iterator[str]:
         except TimeoutError:
             raise AssertionError("two dask workers did not join\n" + dump_logs(fleet)) from None
     yield addr
+    # Workers before their scheduler: a worker told to stop while its scheduler is closing
+    # can hang in distributed's close (a cancelled plugin removal) until SIGKILL, 3 s later.
+    fleet.stop(["w1", "w2"])
 
 
 def _sweep(tmp: Path, sc: Path, seeds: int, limit: float) -> Path:
