@@ -9,10 +9,10 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from contextlib import contextmanager
 
-import pytest
 import zenoh
 from deploykit import SEED, Watch, make_pki, operator, secure_router, start_up, state, summary, wait_done, write_site
 from swarmkit import dump_logs, wait_for
@@ -37,18 +37,32 @@ def _secure_router(fleet, tmp_path, robots: int = 3) -> tuple[str, dict[str, str
 
 def test_bad_credentials_fail_loudly_for_clients_and_peers(fleet, tmp_path):
     endpoint, creds = _secure_router(fleet, tmp_path)
-    for mode in ("client", "peer"):
-        t0 = time.monotonic()
-        with pytest.raises(zenoh.ZError):
-            open_session(ZenohConfig(mode=mode, connect=(endpoint,), user="robot1", password="wrong"))
-        assert time.monotonic() - t0 < 10, f"a {mode} with a bad password must fail, not hang"
-    # And through the CLI: a non-zero exit with the reason, promptly.
+    # Each refusal takes its retries (~7 s): the CLI, the client and the peer try at once.
     bad = tmp_path / "bad.txt"
     bad.write_text("robot1:wrong\n")
-    proc = subprocess.run(swarm_cmd("agent", "--id", "1", "--mode", "client", "--connect", endpoint,
-                                    "--user", "robot1", "--credentials", str(bad)),
-                          capture_output=True, text=True, timeout=30, check=False)
-    assert proc.returncode != 0
+    cli = fleet.start("agent", swarm_cmd("agent", "--id", "1", "--mode", "client", "--connect", endpoint,
+                                         "--user", "robot1", "--credentials", str(bad)))
+    took: dict[str, float | None] = {}
+
+    def try_to_open(mode: str) -> None:
+        t0 = time.monotonic()
+        try:
+            open_session(ZenohConfig(mode=mode, connect=(endpoint,), user="robot1", password="wrong")).close()
+        except zenoh.ZError:
+            took[mode] = time.monotonic() - t0
+        else:
+            took[mode] = None
+
+    tries = [threading.Thread(target=try_to_open, args=(m,)) for m in ("client", "peer")]
+    for t in tries:
+        t.start()
+    for t in tries:
+        t.join(30)
+    for mode in ("client", "peer"):
+        assert took.get(mode) is not None, f"a {mode} with a bad password opened (or never returned)"
+        assert took[mode] < 10, f"a {mode} with a bad password must fail, not hang"
+    # And through the CLI: a non-zero exit, promptly.
+    assert cli.proc.wait(timeout=30) != 0
     with session_for(ZenohConfig(mode="client", connect=(endpoint,), user="robot1", password=creds["robot1"])):
         pass
 
