@@ -33,12 +33,12 @@ def test_swarm_run_completes_the_one_target_scenario(tmp_path):
     assert "6/6 robots reached" in proc.stdout
 
 
-def _start_world_and_agents(fleet, router, out, n=6, seed=GOOD_SEED):
+def _start_world_and_agents(fleet, router, out, n=6, seed=GOOD_SEED, stay=()):
     fleet.start("world", swarm_cmd("world", str(PAPER1), "--out", str(out), "--seed", seed,
                                    *client_args(router)))
     for i in range(n):
         fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(PAPER1),
-                                            "--seed", seed, *client_args(router)))
+                                            "--seed", seed, *(["--stay"] if i in stay else []), *client_args(router)))
 
 
 class Frames:
@@ -63,9 +63,11 @@ class Frames:
 
 
 def test_killed_agent_leaves_the_rest_finishing_and_its_robot_stopped(fleet, router, client, tmp_path):
+    # Started by hand as README's by-hand run is: at the end the world announces it on
+    # swarm/end and the agents exit 0 by themselves, except one told --stay.
     frames = Frames(client)
     out = tmp_path / "world"
-    _start_world_and_agents(fleet, router, out)
+    _start_world_and_agents(fleet, router, out, stay=(5,))
     wait_for(lambda: frames.last and frames.last.stamp > 3.0, 60, "3 s of simulated time")
     killed_at = time.monotonic()
     fleet.signal("agent/2", signal.SIGKILL)
@@ -84,6 +86,11 @@ def test_killed_agent_leaves_the_rest_finishing_and_its_robot_stopped(fleet, rou
     start, end = after[0].pose(2), after[-1].pose(2)
     assert start and end
     assert abs(start.x - end.x) + abs(start.y - end.y) < 1.0, (start, end)
+    assert summary["end"] == "all reached" and summary["agents"]["never_appeared"] == []
+    wait_for(lambda: all(fleet.children[f"agent/{i}"].proc.poll() is not None for i in (0, 1, 3, 4)), 20,
+             "the agents to exit at the end of the run")
+    assert [fleet.children[f"agent/{i}"].proc.returncode for i in (0, 1, 3, 4)] == [0] * 4
+    assert fleet.children["agent/5"].proc.poll() is None, "--stay keeps an agent running"
 
 
 def test_a_busy_port_is_the_message_not_see_logs(tmp_path):
@@ -103,23 +110,3 @@ def test_a_busy_port_is_the_message_not_see_logs(tmp_path):
     assert router.stderr.strip().count("\n") == 0, router.stderr
     assert run.returncode == 1
     assert f"127.0.0.1:{port}" in run.stderr and "Address already in use" in run.stderr, run.stderr
-
-
-def test_the_by_hand_example_ends_with_every_agent_gone(fleet, router, tmp_path):
-    # README's by-hand run: the world announces the end on swarm/end; agents exit 0 by
-    # themselves, except one told --stay.
-    sc = tmp_path / "short.toml"
-    sc.write_text(PAPER1.read_text().replace("time_limit = 300.0", "time_limit = 2.0"))
-    for i in range(6):
-        stay = ["--stay"] if i == 5 else []
-        fleet.start(f"agent/{i}", swarm_cmd("agent", "--id", str(i), "--scenario", str(sc), *stay,
-                                            *client_args(router)))
-    fleet.start("world", swarm_cmd("world", str(sc), "--out", str(tmp_path / "out"), *client_args(router)))
-    fleet.children["world"].proc.wait(timeout=120)
-    assert fleet.children["world"].proc.returncode == 0, dump_logs(fleet)
-    wait_for(lambda: all(fleet.children[f"agent/{i}"].proc.poll() is not None for i in range(5)), 20,
-             "the agents to exit at the end of the run")
-    assert [fleet.children[f"agent/{i}"].proc.returncode for i in range(5)] == [0] * 5
-    assert fleet.children["agent/5"].proc.poll() is None, "--stay keeps an agent running"
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert summary["end"] == "time limit" and summary["agents"]["never_appeared"] == []
