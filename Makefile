@@ -33,10 +33,13 @@ firmware: toolchain
 demo: venv
 	.venv/bin/swarm demo
 
+# Two pytest workers (pytest-xdist), one per core: every multi-process test has its own
+# ports and children. JOBS=0 runs the suite in one process.
+JOBS ?= 2
 test: venv toolchain
 	$(PY) -m ruff check .
 	$(PY) -m mypy
-	$(PY) -m pytest
+	$(PY) -m pytest $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
 
 # Benchmarks are run by hand on an idle machine (docs/benchmarks.md says which
 # command gives each table); this lists them rather than running all for an hour.
