@@ -40,7 +40,9 @@ def swarm_nodes(sc: Scenario, together: bool = True) -> tuple[WorldNode, list[Ag
 def swarm_bus(world: WorldNode, agents: list[AgentNode], tap: BusTap | None = None) -> MemoryBus:
     """The bus a world and its agents run on: in lockstep its clock moves on with the
     world's simulated time (a step costs its 40 ms), so a timer such as a vanished
-    token's loss confirmation falls due during the run, as wall time passes over Zenoh."""
+    token's loss confirmation falls due during the run, as wall time passes over Zenoh.
+    The step's time passes between the world's put and its delivery, so the summary's
+    frame -> command latency reads one step here."""
     clock = (lambda: world.arena.t) if world.sc.clock == "lockstep" else None
     return MemoryBus([*agents, world], tap, clock)
 
