@@ -120,9 +120,14 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
         driver.quit()
     assert got["n"] == 6 and float(got["clock"]) > 0
     # Each robot's own colour is painted around its centre (2 cm out, inside its 3.5 cm radius;
-    # its heading line, its id, a gBest cross or a neighbour may cover a few of the 8 points).
+    # its heading line, its id, a gBest cross or a neighbour may cover a few of the 8 points:
+    # a cross made where the robot stands lies on the 4 diagonal ones, and a point beside a
+    # black line is the colour a few percent darker, antialiased).
+    def ours(px: list[int], colour: list[int]) -> bool:
+        return all(0.85 * c - 1 <= p <= c for p, c in zip(px[:3], colour, strict=True))
+
     for colour, ring in got["pixels"]:
-        assert sum(px[:3] == colour for px in ring) >= 4, (colour, ring)
+        assert sum(ours(px, colour) for px in ring) >= 4, (colour, ring)
     fleet.signal("run", signal.SIGINT)
     try:
         rc = fleet.children["run"].proc.wait(30)
