@@ -154,7 +154,7 @@ def test_a_killed_agent_is_lost_and_its_robot_stops_while_the_rest_go_on():
     # after the token went at 1.00 s, at the first step past 1.10 s, not at the run's end.
     bus.pump(until=lambda: bool(world.lost))
     assert (world.lost, world.arena.k, round(bus.now, 6)) == ([2], 28, 1.12)
-    assert [a.peers_lost for a in agents] == [1, 1, 0, 1, 1, 1]
+    assert [a.stats().figures["peers_lost"] for a in agents if a is not agents[2]] == [1.0] * 5
     bus.pump()
     assert world.summary is not None and world.summary["lost_agents"] == [2]
     assert world.summary["missed_commands"] == 0
