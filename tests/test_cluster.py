@@ -26,7 +26,7 @@ mode = "in-process"
 time_limit = {limit}
 [vary]
 sharing.topology = ["global", "ring"]
-"""
+{extra}"""
 # Its target is too small for all to reach: every trial runs its whole time limit.
 SLOW = SCENARIOS.parent / "bench" / "scenarios" / "swarm-6.toml"
 WALL = ("wall_time_s", "speedup")  # the only columns that depend on the machine
@@ -56,9 +56,9 @@ def cluster(fleet: Fleet) -> Iterator[str]:
     fleet.stop(["w1", "w2"])
 
 
-def _sweep(tmp: Path, sc: Path, seeds: int, limit: float) -> Path:
+def _sweep(tmp: Path, sc: Path, seeds: int, limit: float, extra: str = "") -> Path:
     p = tmp / "sweep.toml"
-    p.write_text(SWEEP.format(sc=sc, seeds=seeds, limit=limit))
+    p.write_text(SWEEP.format(sc=sc, seeds=seeds, limit=limit, extra=extra))
     return p
 
 
@@ -68,14 +68,16 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 
 def test_a_sweep_gives_the_same_results_csv_on_the_cluster_as_on_the_local_pool(tmp_path, cluster):
-    sweep = _sweep(tmp_path, SCENARIOS / "paper-1-one-target.toml", 2, 15.0)
+    # both controllers: the study runs the improved one, whose planner state must not leak between trials
+    sweep = _sweep(tmp_path, SCENARIOS / "paper-1-one-target.toml", 2, 15.0,
+                   'controller.name = ["paper", "improved"]\n')
     sw = load_sweep(sweep)
     for name, extra in (("local", ["--jobs", "2"]), ("dask", ["--executor", f"dask://{cluster}"])):
         p = subprocess.run(swarm_cmd("experiment", str(sweep), "--out", str(tmp_path / name), *extra),
                            capture_output=True, text=True, timeout=240, check=False)
         assert p.returncode == 0, p.stderr
     local, dask = _rows(tmp_path / "local"), _rows(tmp_path / "dask")
-    assert len(local) == 4 and [r["trial"] for r in local] == [t.ident for t in expand(sw)]
+    assert len(local) == 8 and [r["trial"] for r in local] == [t.ident for t in expand(sw)]
     assert dask == local
     assert (tmp_path / "dask" / "summary.md").read_text() == (tmp_path / "local" / "summary.md").read_text()
 
