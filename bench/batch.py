@@ -2,7 +2,7 @@
 the local pool that `swarm experiment` uses, in the same run.
 
     nice -n 10 .venv/bin/python bench/batch.py [--sweep experiments/study2-topology.toml]
-        [--cell 5] [--seeds 20] [--jobs 2] [--rounds 2]
+        [--cell "controller.name=paper|topology=global"] [--seeds 20] [--jobs 2] [--rounds 2]
 
 Reference, "pool": swarm/experiment.py's local pool, one task per trial (prepare the
 trial's scenario file, run it in-process, write result.json), `--jobs` workers.
@@ -78,7 +78,8 @@ def timed(fn: Any, sw: Sweep, trials: list[Trial], jobs: int) -> tuple[float, fl
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", type=Path, default=ROOT / "experiments" / "study2-topology.toml")
-    ap.add_argument("--cell", type=int, default=5, help="which cell of the sweep (default 5: paper/global)")
+    ap.add_argument("--cell", default="controller.name=paper|topology=global",
+                    help="the cell, whole or its end (default: the paper controller, global sharing)")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=2)
@@ -87,8 +88,12 @@ def main() -> int:
     cells: dict[str, list[Trial]] = {}
     for t in expand(sw):
         cells.setdefault(t.cell, []).append(t)
-    cell, trials = list(cells.items())[a.cell]
-    trials = trials[:a.seeds]
+    picked = [c for c in cells if c == a.cell or c.endswith("|" + a.cell)]
+    if len(picked) != 1:
+        print(f"--cell {a.cell!r} names {len(picked)} cells of {a.sweep}; one of: {', '.join(cells)}", file=sys.stderr)
+        return 2
+    cell = picked[0]
+    trials = cells[cell][:a.seeds]
     print(f"{sw.name}, cell {cell}: {len(trials)} seeds, {a.jobs} workers, {a.rounds} rounds (pool, batch)")
     print("| round | pool wall s | batch wall s | batch / pool wall | pool CPU s | batch CPU s | batch / pool CPU |")
     print("|---|---|---|---|---|---|---|")
