@@ -87,8 +87,11 @@ def plots(sw: Sweep, out: Path, rows: list[dict[str, Any]]) -> list[Path]:
             ceiling = _draw(top, bottom, pts, groups, xs, other, width)
             top.set_ylim(0, ceiling)
             top.set_title(sname, fontsize=9)
+            labels = [str(x) for x in xs]
+            slanted = max(map(len, labels)) * len(labels) > 60  # side by side they would run together
             for ax in (top, bottom):
-                ax.set_xticks(range(len(xs)), [str(x) for x in xs], fontsize=8)
+                ax.set_xticks(range(len(xs)), labels, fontsize=8, rotation=20 if slanted else 0,
+                              ha="right" if slanted else "center", rotation_mode="anchor")
                 ax.set_xlim(-0.6, len(xs) - 0.4)
                 ax.grid(axis="y", alpha=0.3)
                 for b in range(1, len(xs)):
