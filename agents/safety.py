@@ -20,13 +20,24 @@ import math
 from collections.abc import Sequence
 
 from agents import laws
-from agents.const import SAMPLE_TIME
+from agents.const import (
+    ROBOT_DIAMETER,
+    ROBOT_RADIUS,
+    SAMPLE_TIME,
+    SENSOR_ANGLES,
+    SENSOR_BITS,
+    SENSOR_HALF_BEAM,
+    SENSOR_RANGE,
+)
 from agents.laws import Vec
 
 GAMMA = 0.3  # barrier decay per horizon: how fast h may shrink towards zero
 HORIZON_STEPS = (1, 5, 12)  # samplings ahead at which the barrier is checked
 TURNS = (0.0, -0.4, 0.4, -0.8, 0.8, -1.3, 1.3, -2.0, 2.0)  # rad off the wanted heading, right first
 SPEEDS = (1.0, 0.6, 0.3)
+REFLEX_STEPS = 8  # samplings of reflex followed ahead: how long Table 1 may keep the wheels
+CONTACT = ROBOT_DIAMETER + 1.0  # cm between centres a reflex move must not close inside
+_OFFSETS = tuple(SENSOR_HALF_BEAM * (k / 2 - 1) for k in range(5))  # the five rays of a beam, rad
 
 
 def _moved(q: Vec, v: Vec, t: float) -> Vec:
@@ -36,9 +47,56 @@ def _moved(q: Vec, v: Vec, t: float) -> Vec:
 Mover = tuple[Vec, Vec, float]  # position (cm), velocity (cm/s), gap to keep to it (cm between centres)
 
 
+def robot_bits(pose: tuple[float, float, float], robots: Sequence[Vec]) -> int:
+    """The sensor bits the robots at `robots` alone would set (five rays per sensor, from
+    the rim out to the sensors' reach, as the robot's sensors are modelled)."""
+    x, y, th = pose
+    bits = 0
+    near = [q for q in robots if math.dist((x, y), q) < 2 * ROBOT_RADIUS + SENSOR_RANGE]
+    for bit, angle in zip(SENSOR_BITS, SENSOR_ANGLES, strict=True):
+        for off in _OFFSETS:
+            dx, dy = math.cos(th + angle + off), math.sin(th + angle + off)
+            ox, oy = x + ROBOT_RADIUS * dx, y + ROBOT_RADIUS * dy
+            for qx, qy in near:
+                along = min(SENSOR_RANGE, max(0.0, (qx - ox) * dx + (qy - oy) * dy))
+                if math.hypot(qx - ox - along * dx, qy - oy - along * dy) < ROBOT_RADIUS:
+                    bits |= bit
+                    break
+            if bits & bit:
+                break
+    return bits
+
+
+def reflex_safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
+                dt: float = SAMPLE_TIME) -> bool:
+    """Whether, after one sampling of `wheels`, the reflex the other robots would set off
+    (Table 1 overrides our command while a sensor fires: its slow backward has no rear
+    sensor) keeps clear of contact with every robot while it lasts."""
+    x, y, th = laws.drive(*pose, wheels[0], wheels[1], dt)
+    for k in range(1, REFLEX_STEPS + 1):
+        now = [_moved(q, v, k * dt) for q, v, _ in movers]
+        action = laws.reflex(robot_bits((x, y, th), now))
+        if action is None:
+            return True
+        x1, y1, th = laws.drive(x, y, th, action[0], action[1], dt)
+        later = [_moved(q, v, (k + 1) * dt) for q, v, _ in movers]
+        for q0, q1 in zip(now, later, strict=True):
+            d1 = math.dist((x1, y1), q1)
+            if d1 < CONTACT and d1 < math.dist((x, y), q0) - 1e-9:
+                return False
+        x, y = x1, y1
+    return True
+
+
 def safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
          dt: float = SAMPLE_TIME) -> bool:
-    """Whether holding `wheels` keeps the barrier with every mover."""
+    """Whether holding `wheels` keeps the barrier with every mover, and the reflex it may
+    set off keeps clear of them."""
+    return _barrier(pose, wheels, movers, dt) and reflex_safe(pose, wheels, movers, dt)
+
+
+def _barrier(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
+             dt: float = SAMPLE_TIME) -> bool:
     x, y, th = pose
     for q, v, gap in movers:
         d0 = math.dist((x, y), q)
