@@ -25,17 +25,7 @@ import numpy as np
 
 from agents import laws
 from agents.config import ControllerConfig
-from agents.const import (
-    ROBOT_DIAMETER,
-    ROBOT_RADIUS,
-    SENSOR_ANGLES,
-    SENSOR_BITS,
-    SENSOR_FRONT,
-    SENSOR_HALF_BEAM,
-    SENSOR_LEFT,
-    SENSOR_RANGE,
-    SENSOR_RIGHT,
-)
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_FRONT, SENSOR_LEFT, SENSOR_RANGE, SENSOR_RIGHT
 from agents.laws import Vec
 from agents.mapping import Planner
 from agents.messages import GBest, Pose
@@ -59,8 +49,6 @@ REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn b
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
-SQUEEZE_ALIGN, SQUEEZE_SPEED = 0.12, 0.5  # rad off the way before moving into it; share of v_max in it
-STUCK_MOVE, STUCK_AFTER = 3.0, 4.0  # cm, s: a robot that has not got this far in this long is stuck
 
 
 def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple[Vec, Vec]]) -> bool:
@@ -98,34 +86,6 @@ def free_spot(centre: Vec, radius: float, p: Vec, others: tuple[Pose, ...]) -> V
     return centre if best is None else best[1]
 
 
-# Points along each sensor's rays, rim to reach, in the robot's frame: a sensor that does
-# not fire has seen them free (the world's sensor is five rays over its beam).
-_RAYS = [(bit, [(r * math.cos(a + o), r * math.sin(a + o))
-                for o in np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5)
-                for r in np.arange(ROBOT_RADIUS, ROBOT_RADIUS + SENSOR_RANGE + 1e-9, 0.5)])
-         for bit, a in zip(SENSOR_BITS, SENSOR_ANGLES, strict=True)]
-
-
-def swept(pose: Pose, bits: int) -> np.ndarray:
-    """Points (n x 2, cm) the sensors that did not fire have seen free."""
-    pts = [q for bit, ray in _RAYS if not bits & bit for q in ray]
-    if not pts:
-        return np.zeros((0, 2))
-    local = np.array(pts)
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return np.column_stack([pose.x + c * local[:, 0] - s * local[:, 1], pose.y + s * local[:, 0] + c * local[:, 1]])
-
-
-def squeeze(theta: float, heading: float, cfg: ControllerConfig) -> tuple[float, float]:
-    """Through a way barely wider than the body: square up on the spot first, then in
-    slowly, so no beam sweeps the sides (the hit would close the way on the map) and
-    the reflex's slow forward between two walls carries us through."""
-    err = laws.wrap(heading - theta)
-    if abs(err) > SQUEEZE_ALIGN:
-        return laws.clamp_wheels(*laws.wheel_speeds(0.0, cfg.steer_gain * err), cfg.v_max / 2)
-    return laws.steer(theta, heading, SQUEEZE_SPEED * cfg.v_max, cfg.steer_gain)
-
-
 def reflex_aware(theta: float, heading: float, bits: int) -> float:
     """The wanted heading, unless it turns towards the side whose sensor made the reflex
     act: then a little away from that side. Front alone: a quarter turn to the right."""
@@ -157,7 +117,6 @@ class ImprovedController:
         self.last_reflex = (-math.inf, 0)  # (s, sensor bits) when the reflex last drove instead of us
         self.held = 0.0  # s the safety filter has held us back
         self.detour_until = -1.0  # s: stepping aside to the right until then
-        self.anchor: tuple[float, Vec] = (0.0, (math.nan, math.nan))  # (s, where) we last got somewhere
 
     def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
         """Where to go while the ranges cannot place the target yet. Along a straight
@@ -197,19 +156,9 @@ class ImprovedController:
         if self.planner is None:
             w, h = obs.arena or (UNKNOWN_ARENA, UNKNOWN_ARENA)
             self.planner = Planner(w, h, PLAN_CLEARANCE, WALL_CLEARANCE)
-        grid = self.planner.grid
-        grid.passed((obs.pose.x, obs.pose.y), ROBOT_RADIUS)
-        grid.clear(swept(obs.pose, obs.sensors))
-        grid.hit(sensed_points(obs.pose, obs.sensors, obs.others))
+        self.planner.grid.hit(sensed_points(obs.pose, obs.sensors, obs.others))
+        self.planner.grid.passed((obs.pose.x, obs.pose.y))
         return self.planner
-
-    def _listen(self, obs: Observation, p: Vec, now: float) -> None:
-        """Our ranges here and every claim heard are samples for the target fits."""
-        for r in obs.ranges:
-            self.fits.setdefault(r.target, TargetFit()).add(now, p[0], p[1], r.distance)
-        for c in obs.heard:
-            if c.robot != obs.robot and c.target in self.fits:
-                self.fits[c.target].add(c.stamp, c.x, c.y, c.fitness)
 
     def step(self, obs: Observation) -> Decision:
         cfg, pose = self.cfg, obs.pose
@@ -219,7 +168,11 @@ class ImprovedController:
         self.memory.sense(pose, obs.sensors, now, obs.others)
         if not obs.ranges:
             return STOP
-        self._listen(obs, p, now)
+        for r in obs.ranges:
+            self.fits.setdefault(r.target, TargetFit()).add(now, p[0], p[1], r.distance)
+        for c in obs.heard:
+            if c.robot != obs.robot and c.target in self.fits:
+                self.fits[c.target].add(c.stamp, c.x, c.y, c.fitness)
         mine = min(obs.ranges, key=lambda r: (r.distance, r.target))  # Fig. 3: the nearest
         fit = self.fits[mine.target]
         fit.prune(now)
@@ -248,21 +201,18 @@ class ImprovedController:
                     aim = free_spot(aim, inner, p, obs.others)
                 heading = self._route(p, aim, planner, movers, now)
                 wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
-                if planner.narrow:
-                    wanted = squeeze(pose.theta, heading, cfg)
         if obs.reflex:
             self.last_reflex = (now, obs.sensors)
         if now - self.last_reflex[0] <= REFLEX_MEMORY:
             # The reflex just drove us off something: do not ask to turn straight back
             # into it (a robot by a wall would alternate with its reflex for ever).
             heading = reflex_aware(pose.theta, heading, self.last_reflex[1])
-            wanted = laws.steer(pose.theta, heading, (SQUEEZE_SPEED if planner.narrow else 1.0) * cfg.v_max,
-                                cfg.steer_gain)
+            wanted = laws.steer(pose.theta, heading, cfg.v_max, cfg.steer_gain)
         gaps = [SAFE_GAP if mine.distance > mine.radius + SAFE_GAP else SETTLE_GAP for _ in movers]
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
                                 [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
                                 cfg.steer_gain)
-        self._watch_deadlock(wanted, wheels, obs, now, arrived=mine.distance <= mine.radius)
+        self._watch_deadlock(wanted, wheels, movers, obs, now)
         return Decision(wheels[0], wheels[1], mine.target, claim, aim)
 
     def _route(self, p: Vec, aim: Vec, planner: Planner, movers: list[tuple[Vec, Vec]], now: float) -> float:
@@ -281,27 +231,19 @@ class ImprovedController:
         if planned is None and (self.drift.active or self.memory.blocked(p, heading, cfg.lookahead)):
             return self.drift.heading(heading, laws.distance(p, aim), blocked, now)
         self.drift.active = False
-        if planned is not None and self.planner is not None and self.planner.path:
-            blocked = lambda direction: on_collision_course(p, direction, cfg.v_max, movers)  # noqa: E731
-            # On a planned way the map already holds what the sensors found; the short look
-            # ahead, wider than a narrow gap, would turn us off it.
         if blocked(heading):
             # Give way on the right first, as every robot does, so two that meet part alike.
             return free_heading(heading, blocked, -1, math.pi / 2) or free_heading(heading, blocked) \
                 or laws.wrap(heading + math.pi)
         return heading
 
-    def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float], obs: Observation,
-                        now: float, arrived: bool) -> None:
-        """Held back by the filter for long, or not getting anywhere (pivoting to and fro
-        between giving way and the reflex), with a robot of lower id in the way (it has
-        the right of way) or nobody at all: step aside to the right for a while."""
+    def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float],
+                        movers: list[tuple[Vec, Vec]], obs: Observation, now: float) -> None:
+        """Held back by the filter for long, with a robot of lower id in the way (it has
+        the right of way): step aside to the right for a while."""
         asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
         self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
-        p = (obs.pose.x, obs.pose.y)
-        if arrived or math.dist(p, self.anchor[1]) > STUCK_MOVE or now < self.detour_until:
-            self.anchor = (now, p)
-        stuck = now - self.anchor[0] > STUCK_AFTER
-        near = [r for r in obs.others if math.dist((r.x, r.y), p) < SAFE_GAP + 6.0]
-        if (self.held > DEADLOCK_AFTER or stuck) and (any(r.robot < obs.robot for r in near) or (stuck and not near)):
-            self.detour_until, self.held, self.anchor = now + DETOUR, 0.0, (now + DETOUR, p)
+        if self.held > DEADLOCK_AFTER and any(
+                r.robot < obs.robot and math.dist((r.x, r.y), (obs.pose.x, obs.pose.y)) < SAFE_GAP + 6.0
+                for r in obs.others):
+            self.detour_until, self.held = now + DETOUR, 0.0
