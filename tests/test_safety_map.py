@@ -8,9 +8,13 @@ import numpy as np
 import pytest
 
 from agents import laws
+from agents.config import ControllerConfig
 from agents.const import SAMPLE_TIME, V_MAX
+from agents.improved import ImprovedController
 from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free
-from agents.safety import filter_command, safe
+from agents.messages import Pose
+from agents.protocol import Observation
+from agents.safety import CONTACT, filter_command, robot_bits, safe
 
 GAP = 12.5
 
@@ -106,3 +110,67 @@ def test_the_planner_goes_straight_over_an_empty_map(goal):
     pl = Planner(200, 150, clearance=5.5, wall=6.0)
     h = pl.heading((50.0, 75.0), goal)
     assert h == pytest.approx(math.atan2(goal[1] - 75.0, goal[0] - 50.0)) and pl.plans == 0
+
+
+def test_robot_bits_see_a_robot_ahead_and_to_each_side():
+    assert robot_bits((50.0, 50.0, 0.0), [(60.0, 50.0)]) == 0b010
+    assert robot_bits((50.0, 50.0, 0.0), [(57.0, 57.0)]) == 0b100
+    assert robot_bits((50.0, 50.0, 0.0), [(57.0, 43.0)]) == 0b001
+    assert robot_bits((50.0, 50.0, 0.0), [(40.0, 50.0), (70.0, 50.0)]) == 0  # behind, out of reach
+
+
+def test_the_filter_does_not_drive_into_a_reflex_that_backs_us_into_a_robot():
+    """Property over random crowds: near a target the filter's gap (9 cm) is inside the
+    sensors' reach (12 cm), so a command that brings a robot into a sensor hands the wheels
+    to Table 1 (its slow backward has no rear sensor; robots in their own slow forward
+    come on). Whatever the filter returns, the reflex it sets off, followed for as long
+    as it lasts, never closes on a robot inside contact distance (the old filter did,
+    in 2 of these configurations)."""
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(3000):
+        pose = (50.0, 50.0, float(rng.uniform(-math.pi, math.pi)))
+        movers = []
+        for _ in range(int(rng.integers(1, 5))):
+            a, r = rng.uniform(-math.pi, math.pi), rng.uniform(8.0, 14.0)
+            v = tuple((rng.uniform(-1, 1, 2) * 0.3 * V_MAX).tolist()) if rng.random() < 0.5 else (0.0, 0.0)
+            movers.append(((50 + r * math.cos(a), 50 + r * math.sin(a)), v, 9.0))
+        if robot_bits(pose, [m[0] for m in movers]):
+            continue  # the reflex has the wheels this sampling whatever we ask
+        heading = float(rng.uniform(-math.pi, math.pi))
+        out = filter_command(pose, laws.steer(pose[2], heading, V_MAX, 4.0), heading, movers, V_MAX, 4.0)
+        checked += 1
+        x, y, th = laws.drive(*pose, out[0], out[1], SAMPLE_TIME)
+        for k in range(1, 9):
+            now = [(q[0] + v[0] * k * SAMPLE_TIME, q[1] + v[1] * k * SAMPLE_TIME) for q, v, _ in movers]
+            action = laws.reflex(robot_bits((x, y, th), now))
+            if action is None:
+                break
+            x1, y1, th = laws.drive(x, y, th, action[0], action[1], SAMPLE_TIME)
+            for q0, (_, v, _) in zip(now, movers, strict=True):
+                q1 = (q0[0] + v[0] * SAMPLE_TIME, q0[1] + v[1] * SAMPLE_TIME)
+                d1 = math.dist((x1, y1), q1)
+                assert d1 >= CONTACT or d1 >= math.dist((x, y), q0), (pose, movers, heading, out, k)
+            x, y = x1, y1
+    assert checked > 1000
+
+
+def test_a_robot_pivoting_to_and_fro_by_a_lower_id_robot_steps_aside():
+    """deadend-pocket seed 2: two robots in the pocket, 12.5 cm apart; the higher id one
+    turned right to give way and left for its reflex, on the spot, for 200 s. The filter
+    passed its pivots, so "held back" never counted; getting nowhere does."""
+    ctl = ImprovedController(ControllerConfig(), np.random.default_rng(0))
+    other = Pose(2, 94.6, 105.3, 0.0, 0.0)
+    pivot = (V_MAX, -V_MAX)
+    t = 0.0
+    while t < 6.0 and ctl.detour_until < 0:
+        me = Pose(3, 102.4, 95.3, 0.3 * math.sin(5 * t), t)
+        obs = Observation(3, t, me, (other,), (), 0, {}, (), (), False, (200.0, 150.0))
+        ctl._watch_deadlock(pivot, pivot, obs, t, arrived=False)
+        t = round(t + SAMPLE_TIME, 9)
+    assert 4.0 < t < 4.5 and ctl.detour_until > t  # stepped aside once it had got nowhere for 4 s
+    alone = ImprovedController(ControllerConfig(), np.random.default_rng(0))
+    for k in range(200):  # no robot of lower id near: nothing to give way to
+        obs = Observation(3, k * SAMPLE_TIME, Pose(3, 102.4, 95.3, 0.0, 0.0), (), (), 0, {}, (), (), False, None)
+        alone._watch_deadlock(pivot, pivot, obs, k * SAMPLE_TIME, arrived=False)
+    assert alone.detour_until < 0
