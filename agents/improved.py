@@ -49,7 +49,6 @@ REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn b
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
-STUCK_MOVE, STUCK_AFTER = 3.0, 4.0  # cm, s: a robot that has not got this far in this long is stuck
 
 
 def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple[Vec, Vec]]) -> bool:
@@ -118,7 +117,6 @@ class ImprovedController:
         self.last_reflex = (-math.inf, 0)  # (s, sensor bits) when the reflex last drove instead of us
         self.held = 0.0  # s the safety filter has held us back
         self.detour_until = -1.0  # s: stepping aside to the right until then
-        self.anchor: tuple[float, Vec] = (0.0, (math.nan, math.nan))  # (s, where) we last got somewhere
 
     def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
         """Where to go while the ranges cannot place the target yet. Along a straight
@@ -214,7 +212,7 @@ class ImprovedController:
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
                                 [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
                                 cfg.steer_gain)
-        self._watch_deadlock(wanted, wheels, obs, now, arrived=mine.distance <= mine.radius)
+        self._watch_deadlock(wanted, wheels, movers, obs, now)
         return Decision(wheels[0], wheels[1], mine.target, claim, aim)
 
     def _route(self, p: Vec, aim: Vec, planner: Planner, movers: list[tuple[Vec, Vec]], now: float) -> float:
@@ -239,17 +237,13 @@ class ImprovedController:
                 or laws.wrap(heading + math.pi)
         return heading
 
-    def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float], obs: Observation,
-                        now: float, arrived: bool) -> None:
-        """Held back by the filter for long, or not getting anywhere (pivoting to and fro
-        between giving way and the reflex, which the filter passes), with a robot of lower
-        id in the way (it has the right of way): step aside to the right for a while."""
+    def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float],
+                        movers: list[tuple[Vec, Vec]], obs: Observation, now: float) -> None:
+        """Held back by the filter for long, with a robot of lower id in the way (it has
+        the right of way): step aside to the right for a while."""
         asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
         self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
-        p = (obs.pose.x, obs.pose.y)
-        if arrived or math.dist(p, self.anchor[1]) > STUCK_MOVE or now < self.detour_until:
-            self.anchor = (now, p)
-        stuck = now - self.anchor[0] > STUCK_AFTER
-        near = [r for r in obs.others if math.dist((r.x, r.y), p) < SAFE_GAP + 6.0]
-        if (self.held > DEADLOCK_AFTER or stuck) and any(r.robot < obs.robot for r in near):
-            self.detour_until, self.held, self.anchor = now + DETOUR, 0.0, (now + DETOUR, p)
+        if self.held > DEADLOCK_AFTER and any(
+                r.robot < obs.robot and math.dist((r.x, r.y), (obs.pose.x, obs.pose.y)) < SAFE_GAP + 6.0
+                for r in obs.others):
+            self.detour_until, self.held = now + DETOUR, 0.0

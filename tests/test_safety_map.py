@@ -8,12 +8,8 @@ import numpy as np
 import pytest
 
 from agents import laws
-from agents.config import ControllerConfig
 from agents.const import SAMPLE_TIME, V_MAX
-from agents.improved import ImprovedController
 from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free
-from agents.messages import Pose
-from agents.protocol import Observation
 from agents.safety import CONTACT, filter_command, robot_bits, safe
 
 GAP = 12.5
@@ -154,23 +150,3 @@ def test_the_filter_does_not_drive_into_a_reflex_that_backs_us_into_a_robot():
             x, y = x1, y1
     assert checked > 1000
 
-
-def test_a_robot_pivoting_to_and_fro_by_a_lower_id_robot_steps_aside():
-    """deadend-pocket seed 2: two robots in the pocket, 12.5 cm apart; the higher id one
-    turned right to give way and left for its reflex, on the spot, for 200 s. The filter
-    passed its pivots, so "held back" never counted; getting nowhere does."""
-    ctl = ImprovedController(ControllerConfig(), np.random.default_rng(0))
-    other = Pose(2, 94.6, 105.3, 0.0, 0.0)
-    pivot = (V_MAX, -V_MAX)
-    t = 0.0
-    while t < 6.0 and ctl.detour_until < 0:
-        me = Pose(3, 102.4, 95.3, 0.3 * math.sin(5 * t), t)
-        obs = Observation(3, t, me, (other,), (), 0, {}, (), (), False, (200.0, 150.0))
-        ctl._watch_deadlock(pivot, pivot, obs, t, arrived=False)
-        t = round(t + SAMPLE_TIME, 9)
-    assert 4.0 < t < 4.5 and ctl.detour_until > t  # stepped aside once it had got nowhere for 4 s
-    alone = ImprovedController(ControllerConfig(), np.random.default_rng(0))
-    for k in range(200):  # no robot of lower id near: nothing to give way to
-        obs = Observation(3, k * SAMPLE_TIME, Pose(3, 102.4, 95.3, 0.0, 0.0), (), (), 0, {}, (), (), False, None)
-        alone._watch_deadlock(pivot, pivot, obs, k * SAMPLE_TIME, arrived=False)
-    assert alone.detour_until < 0
