@@ -7,9 +7,14 @@ silent stops at most 2 x 200 ms after that agent's last command.
 
 Unicast mode sends a new command at once and repeats the latest fresh one every
 `period` (40 ms) so that one lost frame does not stop a robot. Packed mode
-sends one broadcast per `period` carrying every robot with a fresh command:
-one PackedCommand per run of consecutive ids, so a robot without a fresh
-command never gets a slot (one frame when all are fresh).
+broadcasts every robot with a fresh command, one PackedCommand per run of
+consecutive ids, so a robot without a fresh command never gets a slot (one
+frame when all are fresh). It broadcasts at once when every robot holds a fresh
+command of one step not yet broadcast whole (what the agents of one frame
+give), and otherwise once per `period` on a grid. The broadcast's payload seq
+is the newest step it carries (WheelCommand.seq), not a count of broadcasts:
+so what goes out for a step does not depend on the wall clock, and a
+lockstep run is not held to the 40 ms cadence.
 
 A robot reports the payload seq (u16) of the last command it applied; `applied`
 maps it back to the agent's WheelCommand.seq, the number SensorReport.seq
@@ -85,7 +90,7 @@ class Relay:
     expired: int = 0  # commands that aged out unsent or un-superseded: never forwarded again
     _history: dict[int, OrderedDict[int, int]] = field(default_factory=dict)
     _last_broadcast: float | None = None
-    _broadcast_seq: int = 0
+    _whole_step: int | None = None  # the last step broadcast with a slot for every robot
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -119,17 +124,19 @@ class Relay:
                     self._remember(rid, low, c.seq)
                     item.sent = now
             return out
-        if self._last_broadcast is not None and now - self._last_broadcast < self.period - _EPS:
+        whole = self._whole(live)
+        if whole is not None:
+            self._whole_step, self._last_broadcast = whole, now  # the grid restarts here
+        elif self._last_broadcast is not None and now - self._last_broadcast < self.period - _EPS:
             return []
         # Keep the broadcast cadence on its grid so wake-up jitter does not accumulate.
-        if self._last_broadcast is None or now - self._last_broadcast > 2 * self.period:
+        elif self._last_broadcast is None or now - self._last_broadcast > 2 * self.period:
             self._last_broadcast = now
         else:
             self._last_broadcast += self.period
         if not live:
             return []
-        self._broadcast_seq = (self._broadcast_seq + 1) & 0xFFFF
-        seq = self._broadcast_seq
+        seq = max(it.cmd.seq for it in live.values()) & 0xFFFF
         speeds = {rid: (pl.speed_to_mm_s(it.cmd.left), pl.speed_to_mm_s(it.cmd.right))
                   for rid, it in live.items()}
         for rid, it in live.items():
@@ -137,10 +144,18 @@ class Relay:
             it.sent = now
         return [Send(None, pl.PackedCommand(seq, first, slots).encode()) for first, slots in pack_runs(speeds)]
 
+    def _whole(self, live: dict[int, _Latest]) -> int | None:
+        """The step of one fresh command for every robot, if that step is not broadcast whole yet."""
+        steps = {it.cmd.seq for it in live.values()}
+        if len(steps) != 1 or set(live) != set(self.robots):
+            return None
+        step = steps.pop()
+        return None if step == self._whole_step else step
+
     def next_due(self, now: float) -> float:
         """Seconds until `due` may have something to send (at most one period)."""
         if self.mode == PACKED:
-            if self._last_broadcast is None:
+            if self._last_broadcast is None or self._whole(self.latest) is not None:
                 return 0.0
             return max(0.0, self._last_broadcast + self.period - now)
         waits = [0.0 if it.sent is None else it.sent + self.period - now for it in self.latest.values()]

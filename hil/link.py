@@ -74,7 +74,8 @@ class RadioBodies:
         if isinstance(msg, pl.Command):
             return tx.dest == address(robot) and msg.seq == cmd.seq & 0xFFFF and (msg.left, msg.right) == want
         if isinstance(msg, pl.PackedCommand):
-            return msg.slot(robot) == want
+            # The seq too: a repeat of the last step's broadcast with the same speeds is not this step's.
+            return msg.seq == cmd.seq & 0xFFFF and msg.slot(robot) == want
         return False
 
     def forwarded(self, k: int, cmds: dict[int, WheelCommand]) -> bool:

@@ -70,6 +70,47 @@ def test_packed_cadence_keeps_its_grid():
     assert len(ticks) == 5  # 0, 40, 80, 120, 160 ms grid, each served on the first wake-up after it
 
 
+def test_packed_broadcasts_a_whole_step_at_once_seq_is_the_step():
+    r = relay.Relay((0, 1), relay.PACKED, P, 0.2)
+    assert r.due(0.0) == []  # the grid starts; nothing to send
+    r.offer(cmd(0, 7, 1.0, 1.0), 0.001)
+    assert r.due(0.001) == [] and r.next_due(0.001) > 0  # robot 1's command of step 7 is not in
+    r.offer(cmd(1, 7, 2.0, 2.0), 0.002)
+    assert r.next_due(0.002) == 0.0
+    (whole,) = r.due(0.002)  # at once, not on the grid's next tick (0.040)
+    b = pl.PackedCommand.decode(whole.data)
+    assert (b.seq, b.slot(0), b.slot(1)) == (7, (10, 10), (20, 20))
+    assert r.due(0.003) == []  # step 7 went whole: no second broadcast of it before the grid says
+    r.offer(cmd(0, 8), 0.010)
+    r.offer(cmd(1, 8), 0.011)
+    assert [pl.PackedCommand.decode(s.data).seq for s in r.due(0.011)] == [8]  # 9 ms after the last
+    assert r.due(0.050) == []  # the grid restarted at 0.011
+    (rep,) = r.due(0.052)
+    assert pl.PackedCommand.decode(rep.data).seq == 8  # the repeat keeps the step's seq
+    # A step that comes in part goes on the grid, its seq the newest step carried; the rest at once.
+    r.offer(cmd(0, 9, 3.0, 3.0), 0.060)
+    assert r.due(0.060) == []
+    (part,) = r.due(0.092)
+    assert pl.PackedCommand.decode(part.data).seq == 9 and r.applied(0, 9) == 9 and r.applied(1, 9) == 8
+    r.offer(cmd(1, 9), 0.095)
+    (rest,) = r.due(0.095)
+    assert pl.PackedCommand.decode(rest.data).seq == 9 and r.applied(1, 9) == 9
+
+
+def test_packed_broadcast_bytes_do_not_depend_on_wall_time():
+    """The same commands give the same broadcast whenever and however often the relay is woken."""
+    sent = []
+    for wakes in ((0.0, 0.013, 0.029), (0.0, 0.041, 0.083, 0.121)):
+        r = relay.Relay((0, 1), relay.PACKED, P, 0.2)
+        for w in wakes:
+            r.due(w)
+        t = wakes[-1] + 0.001
+        r.offer(cmd(0, 40, 4.2, -1.0), t)
+        r.offer(cmd(1, 40, 0.5, 0.5), t)
+        sent.append([s.data for s in r.due(t)])
+    assert sent[0] == sent[1] and len(sent[0]) == 1
+
+
 def test_pack_runs_caps_slots():
     speeds = {i: (1, 1) for i in range(60)}
     runs = relay.pack_runs(speeds)

@@ -136,10 +136,18 @@ def test_hil_runs_on_the_wall_clock(tmp_path: Path, hil_build: Path):
     assert s["dropped_total"] == 0
 
 
-def test_packed_mode_runs_over_one_broadcast_a_step(tmp_path: Path, hil_build: Path):
+def test_packed_mode_runs_over_one_broadcast_a_step_reproducibly(tmp_path: Path, hil_build: Path):
+    """Packed lockstep twice, same seed: the gateway broadcasts a step as soon as it holds every
+    robot's command and numbers it by the step, so what goes on the air, and so the whole run,
+    does not depend on the wall clock (its 40 ms cadence only adds superseded repeats)."""
     cfg = tmp_path / "hil.toml"
     cfg.write_text('[radio]\nmode = "packed"\n')
-    s = run(RunConfig(short(tmp_path, limit=2.0), tmp_path / "out", hil=True, hil_config=cfg, hil_build=hil_build))
+    sc = short(tmp_path, limit=2.0, seed=5)
+    s = run(RunConfig(sc, tmp_path / "a", hil=True, hil_config=cfg, hil_build=hil_build))
+    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_config=cfg, hil_build=hil_build))
+    for k in ("path_length_cm", "reflex_steps", "steps", "collisions", "reach_time_s"):
+        assert s[k] == b[k], k
+    assert s["hil"]["radio"] == b["hil"]["radio"] and s["hil"]["robots"] == b["hil"]["robots"]
     h = s["hil"]
     assert h["radio_mode"] == "packed" and h["frames_missing"] == 0
     reports = h["gateway"]["reports"]
