@@ -5,13 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import msgspec
+import numpy as np
+
 from agents.messages import codec as w
 from agents.messages.codec import BadMessage, Limits
 
 
-@dataclass(frozen=True)
-class Pose:
-    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad)."""
+class Pose(msgspec.Struct, frozen=True, array_like=True):
+    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad).
+
+    A Struct laid out as its wire row, so a frame's poses decode in C (Frame.decode)."""
 
     robot: int
     x: float
@@ -81,12 +85,50 @@ class Frame:
     epoch: int = 0
 
     def encode(self) -> bytes:
-        return w.pack({"seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
-                      "poses": [p.row() for p in self.poses],
-                      "targets": [t.row() for t in self.targets]})
+        # The same bytes as w.pack of the rows; msgspec writes each Pose as its row in C.
+        return _ENCODER.encode({"v": w.SCHEMA_VERSION, "seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
+                                "poses": self.poses, "targets": [t.row() for t in self.targets]})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> Frame:
+        """Typed decode (msgspec) with the poses checked as one array; anything it does
+        not accept is decoded again field by field, which gives the reason."""
+        try:
+            o = _WIRE.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return cls._decode_checked(data, limits)
+        m = cls._fast(o, limits)
+        return cls._decode_checked(data, limits) if m is None else m
+
+    @classmethod
+    def _fast(cls, o: _WireFrame, limits: Limits | None) -> Frame | None:
+        """The frame, or None when a check fails (the checked decode names which)."""
+        if o.v != w.SCHEMA_VERSION:
+            return None
+        try:
+            m = cls(w.seq(o.seq), w.stamp(o.stamp), (), tuple(Target.from_row(r, limits) for r in o.targets),
+                    w.integer(o.epoch, "epoch"))
+        except BadMessage:
+            return None
+        rows = o.poses
+        if not rows:
+            return m
+        ids = [p.robot for p in rows]
+        if min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids):
+            return None
+        a = np.array([(p.x, p.y, p.theta, p.stamp) for p in rows], dtype=float)
+        x, y, theta, st = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+        ok = bool(np.isfinite(a).all() and (np.abs(theta) <= w.THETA_MAX).all())
+        ok = ok and bool(((st >= 0.0) & (st <= min(w.STAMP_MAX, m.stamp))).all())
+        if limits and ok:
+            g = limits.margin
+            ok = bool(((x >= -g) & (x <= limits.width + g) & (y >= -g) & (y <= limits.height + g)).all())
+        if not ok:
+            return None
+        return cls(m.seq, m.stamp, tuple(rows), m.targets, m.epoch)
+
+    @classmethod
+    def _decode_checked(cls, data: bytes, limits: Limits | None) -> Frame:
         o = w.unpack(data, cls.KIND)
         poses = tuple(Pose.from_row(r, limits) for r in w.array(w.field(o, "poses"), "poses"))
         targets = tuple(Target.from_row(r, limits) for r in w.array(w.field(o, "targets"), "targets"))
@@ -110,3 +152,18 @@ class Frame:
             if p.robot == robot:
                 return p
         return None
+
+
+class _WireFrame(msgspec.Struct):
+    """A frame as it is on the wire; numbers are checked by `Frame._fast`, not here."""
+
+    v: Any
+    seq: Any
+    stamp: Any
+    epoch: Any
+    poses: list[Pose]
+    targets: list[Any]
+
+
+_WIRE = msgspec.msgpack.Decoder(_WireFrame)
+_ENCODER = msgspec.msgpack.Encoder()
