@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import msgspec
-import numpy as np
 
 from agents.messages import codec as w
 from agents.messages.codec import BadMessage, Limits
@@ -91,7 +91,8 @@ class Frame:
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> Frame:
-        """Typed decode (msgspec) with the poses checked as one array; anything it does
+        """Typed decode (msgspec, poses straight into Structs) with the bounds checked in
+        one pass; anything it does
         not accept is decoded again field by field, which gives the reason."""
         try:
             o = _WIRE.decode(data)
@@ -114,16 +115,8 @@ class Frame:
         if not rows:
             return m
         ids = [p.robot for p in rows]
-        if min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids):
-            return None
-        a = np.array([(p.x, p.y, p.theta, p.stamp) for p in rows], dtype=float)
-        x, y, theta, st = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-        ok = bool(np.isfinite(a).all() and (np.abs(theta) <= w.THETA_MAX).all())
-        ok = ok and bool(((st >= 0.0) & (st <= min(w.STAMP_MAX, m.stamp))).all())
-        if limits and ok:
-            g = limits.margin
-            ok = bool(((x >= -g) & (x <= limits.width + g) & (y >= -g) & (y <= limits.height + g)).all())
-        if not ok:
+        if (min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids)
+                or not _poses_ok(rows, m.stamp, limits)):
             return None
         return cls(m.seq, m.stamp, tuple(rows), m.targets, m.epoch)
 
@@ -152,6 +145,19 @@ class Frame:
             if p.robot == robot:
                 return p
         return None
+
+
+def _poses_ok(poses: list[Pose], stamp: float, limits: Limits | None) -> bool:
+    """The checks of Pose.from_row, pose by pose (NaN fails every comparison)."""
+    top = min(w.STAMP_MAX, stamp)
+    for p in poses:
+        if not (math.isfinite(p.x) and math.isfinite(p.y) and -w.THETA_MAX <= p.theta <= w.THETA_MAX
+                and 0.0 <= p.stamp <= top):
+            return False
+        if limits and not (-limits.margin <= p.x <= limits.width + limits.margin
+                           and -limits.margin <= p.y <= limits.height + limits.margin):
+            return False
+    return True
 
 
 class _WireFrame(msgspec.Struct):
