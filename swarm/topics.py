@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import msgspec
 import zenoh
 
 from agents import keys
@@ -37,8 +38,21 @@ def decode(key: str, payload: bytes) -> dict[str, Any]:
                 msg = dec(payload)
             except BadMessage as exc:
                 return {"error": str(exc), "bytes": len(payload)}
-            return {"type": type(msg).__name__, **dataclasses.asdict(msg)}
+            return {"type": type(msg).__name__, **_plain(msg)}
     return {"error": "no message type for this key", "bytes": len(payload)}
+
+
+def _plain(v: Any) -> Any:
+    """Messages as maps all the way down: dataclasses and Structs (a frame's Poses)."""
+    if isinstance(v, msgspec.Struct):
+        return {f: _plain(getattr(v, f)) for f in v.__struct_fields__}
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    return v
 
 
 def _samples(cfg: ZenohConfig, key: str, on: Callable[[str, bytes, float], bool]) -> int:
