@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
+
+import msgspec
 
 from agents.messages import codec as w
 from agents.messages.codec import BadMessage, Limits
 
 
-@dataclass(frozen=True)
-class Pose:
-    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad)."""
+class Pose(msgspec.Struct, frozen=True, array_like=True):
+    """A robot as seen from above at `stamp` (s): x, y (cm), heading theta (rad).
+
+    A Struct laid out as its wire row, so a frame's poses decode in C (Frame.decode)."""
 
     robot: int
     x: float
@@ -81,12 +85,43 @@ class Frame:
     epoch: int = 0
 
     def encode(self) -> bytes:
-        return w.pack({"seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
-                      "poses": [p.row() for p in self.poses],
-                      "targets": [t.row() for t in self.targets]})
+        # The same bytes as w.pack of the rows; msgspec writes each Pose as its row in C.
+        return _ENCODER.encode({"v": w.SCHEMA_VERSION, "seq": self.seq, "stamp": self.stamp, "epoch": self.epoch,
+                                "poses": self.poses, "targets": [t.row() for t in self.targets]})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> Frame:
+        """Typed decode (msgspec, poses straight into Structs) with the bounds checked in
+        one pass; anything it does
+        not accept is decoded again field by field, which gives the reason."""
+        try:
+            o = _WIRE.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return cls._decode_checked(data, limits)
+        m = cls._fast(o, limits)
+        return cls._decode_checked(data, limits) if m is None else m
+
+    @classmethod
+    def _fast(cls, o: _WireFrame, limits: Limits | None) -> Frame | None:
+        """The frame, or None when a check fails (the checked decode names which)."""
+        if o.v != w.SCHEMA_VERSION:
+            return None
+        try:
+            m = cls(w.seq(o.seq), w.stamp(o.stamp), (), tuple(Target.from_row(r, limits) for r in o.targets),
+                    w.integer(o.epoch, "epoch"))
+        except BadMessage:
+            return None
+        rows = o.poses
+        if not rows:
+            return m
+        ids = [p.robot for p in rows]
+        if (min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids)
+                or not _poses_ok(rows, m.stamp, limits)):
+            return None
+        return cls(m.seq, m.stamp, tuple(rows), m.targets, m.epoch)
+
+    @classmethod
+    def _decode_checked(cls, data: bytes, limits: Limits | None) -> Frame:
         o = w.unpack(data, cls.KIND)
         poses = tuple(Pose.from_row(r, limits) for r in w.array(w.field(o, "poses"), "poses"))
         targets = tuple(Target.from_row(r, limits) for r in w.array(w.field(o, "targets"), "targets"))
@@ -110,3 +145,31 @@ class Frame:
             if p.robot == robot:
                 return p
         return None
+
+
+def _poses_ok(poses: list[Pose], stamp: float, limits: Limits | None) -> bool:
+    """The checks of Pose.from_row, pose by pose (NaN fails every comparison)."""
+    top = min(w.STAMP_MAX, stamp)
+    for p in poses:
+        if not (math.isfinite(p.x) and math.isfinite(p.y) and -w.THETA_MAX <= p.theta <= w.THETA_MAX
+                and 0.0 <= p.stamp <= top):
+            return False
+        if limits and not (-limits.margin <= p.x <= limits.width + limits.margin
+                           and -limits.margin <= p.y <= limits.height + limits.margin):
+            return False
+    return True
+
+
+class _WireFrame(msgspec.Struct):
+    """A frame as it is on the wire; numbers are checked by `Frame._fast`, not here."""
+
+    v: Any
+    seq: Any
+    stamp: Any
+    epoch: Any
+    poses: list[Pose]
+    targets: list[Any]
+
+
+_WIRE = msgspec.msgpack.Decoder(_WireFrame)
+_ENCODER = msgspec.msgpack.Encoder()
