@@ -198,7 +198,9 @@ class SimXBee:
                     for frame in self._cutter.feed(data):
                         self._from_gateway(frame)
                 else:
-                    robot = next(r for r in self.robots.values() if r.fd == fd)
+                    robot = next((r for r in self.robots.values() if r.fd == fd), None)
+                    if robot is None:
+                        continue  # its pty was closed (unplug, teardown) after select() saw it
                     for frame in robot.cutter.feed(data):
                         if frame[3] == 0x10:  # the firmware's transmit request to the coordinator
                             pkt = TransmitPacket.create_packet(bytearray(frame), OperatingMode.API_MODE)
