@@ -107,18 +107,16 @@ class Frame:
         if o.v != w.SCHEMA_VERSION:
             return None
         try:
-            m = cls(w.seq(o.seq), w.stamp(o.stamp), (), tuple(Target.from_row(r, limits) for r in o.targets),
-                    w.integer(o.epoch, "epoch"))
+            seq, stamp, epoch = w.seq(o.seq), w.stamp(o.stamp), w.integer(o.epoch, "epoch")
+            targets = tuple(Target.from_row(r, limits) for r in o.targets)
         except BadMessage:
             return None
         rows = o.poses
-        if not rows:
-            return m
         ids = [p.robot for p in rows]
-        if (min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids)
-                or not _poses_ok(rows, m.stamp, limits)):
+        if rows and (min(ids) < 0 or max(ids) >= (limits.robots if limits else 2**63) or len(set(ids)) != len(ids)
+                     or not _poses_ok(rows, stamp, limits)):
             return None
-        return cls(m.seq, m.stamp, tuple(rows), m.targets, m.epoch)
+        return cls(seq, stamp, tuple(rows), targets, epoch)
 
     @classmethod
     def _decode_checked(cls, data: bytes, limits: Limits | None) -> Frame:
