@@ -267,9 +267,9 @@ class HilWorldNode(WorldNode):
     def make_summary(self, wall: float) -> dict[str, Any]:
         gw = self.agent_stats.get(f"{keys.ROLE_GATEWAY}/0")
         counts = {"missed_commands": self.missed, **self.count}
-        out = run_summary(self, wall) | {"mode": "hil", "hil": self.link.figures(
-            counts, {} if gw is None else dict(gw.figures), self.arena.t)}
-        out["hil"]["gateway_outages"] = [self._outage(d, b) for d, b in self.gateway_outages]
+        hil = self.link.figures(counts, {} if gw is None else dict(gw.figures), self.arena.t)
+        hil["gateway_outages"] = [self._outage(d, b) for d, b in self.gateway_outages]
+        out = run_summary(self, wall) | {"mode": "hil", "hil": hil}
         if self.camera is not None:
             self.camera.flush()
             tr = self.agent_stats.get(f"{keys.ROLE_TRACKER}/0")
