@@ -1,10 +1,19 @@
 """What robots and agents say: a body's `SensorReport`, an agent's `WheelCommand`, a
-gBest claim (`GBest`)."""
+gBest claim (`GBest`).
+
+Each decodes typed first (msgspec, the types checked in C) and checks the bounds in
+one expression; anything that path does not accept is decoded again field by field
+(`_decode_checked`), which gives the reason: the same message or the same reason
+either way (tests/test_robot_decode.py). Encoding writes the same msgpack as
+`codec.pack`, byte for byte."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
+
+import msgspec
 
 from agents.messages import codec as w
 from agents.messages.codec import BadMessage, Limits
@@ -31,11 +40,22 @@ class SensorReport:
     stamp: float
 
     def encode(self) -> bytes:
-        return w.pack({"robot": self.robot, "bits": self.bits, "reflex": self.reflex,
-                      "seq": self.seq, "stamp": self.stamp})
+        return _ENC.encode({"v": w.SCHEMA_VERSION, "robot": self.robot, "bits": self.bits, "reflex": self.reflex,
+                            "seq": self.seq, "stamp": self.stamp})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> SensorReport:
+        try:
+            o = _SENSORS.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return cls._decode_checked(data, limits)
+        if (o.v == w.SCHEMA_VERSION and 0 <= o.robot < (limits.robots if limits else _INT_END)
+                and 0 <= o.bits <= w.SENSOR_BITS_MAX and 0 <= o.seq <= w.SEQ_MAX and 0.0 <= o.stamp <= w.STAMP_MAX):
+            return cls(o.robot, o.bits, o.reflex, o.seq, o.stamp)
+        return cls._decode_checked(data, limits)
+
+    @classmethod
+    def _decode_checked(cls, data: bytes, limits: Limits | None) -> SensorReport:
         o = w.unpack(data, cls.KIND)
         m = cls(w.integer(w.field(o, "robot"), "robot"), w.integer(w.field(o, "bits"), "bits", 0, w.SENSOR_BITS_MAX),
                 w.boolean(w.field(o, "reflex"), "reflex"), w.seq(w.field(o, "seq")), w.stamp(w.field(o, "stamp")))
@@ -57,10 +77,23 @@ class WheelCommand:
     right: float
 
     def encode(self) -> bytes:
-        return w.pack({"robot": self.robot, "seq": self.seq, "left": self.left, "right": self.right})
+        return _ENC.encode({"v": w.SCHEMA_VERSION, "robot": self.robot, "seq": self.seq, "left": self.left,
+                            "right": self.right})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> WheelCommand:
+        try:
+            o = _CMD.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return cls._decode_checked(data, limits)
+        top = cls.LIMIT if limits is None else limits.v_max * (1 + 1e-9)
+        if (o.v == w.SCHEMA_VERSION and 0 <= o.robot < (limits.robots if limits else _INT_END)
+                and 0 <= o.seq <= w.SEQ_MAX and abs(o.left) <= top and abs(o.right) <= top):
+            return cls(o.robot, o.seq, o.left, o.right)
+        return cls._decode_checked(data, limits)
+
+    @classmethod
+    def _decode_checked(cls, data: bytes, limits: Limits | None) -> WheelCommand:
         o = w.unpack(data, cls.KIND)
         m = cls(w.integer(w.field(o, "robot"), "robot"), w.seq(w.field(o, "seq")),
                 w.number(w.field(o, "left"), "left"), w.number(w.field(o, "right"), "right"))
@@ -90,11 +123,26 @@ class GBest:
     step: int = -1  # set by the agent core from its frame; -1 (not sendable) until then
 
     def encode(self) -> bytes:
-        return w.pack({"target": self.target, "robot": self.robot, "fitness": self.fitness,
-                      "x": self.x, "y": self.y, "stamp": self.stamp, "step": self.step})
+        return _ENC.encode({"v": w.SCHEMA_VERSION, "target": self.target, "robot": self.robot,
+                            "fitness": self.fitness, "x": self.x, "y": self.y, "stamp": self.stamp, "step": self.step})
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> GBest:
+        try:
+            o = _GBEST.decode(data)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return cls._decode_checked(data, limits)
+        if o.v == w.SCHEMA_VERSION and 0 <= o.step <= w.SEQ_MAX and 0.0 <= o.stamp <= w.STAMP_MAX and (
+                (0 <= o.robot < limits.robots and 0 <= o.target < limits.targets and 0.0 <= o.fitness <= limits.diagonal
+                 and -limits.margin <= o.x <= limits.width + limits.margin
+                 and -limits.margin <= o.y <= limits.height + limits.margin) if limits else
+                (0 <= o.robot < _INT_END and 0 <= o.target < _INT_END and 0.0 <= o.fitness < math.inf
+                 and math.isfinite(o.x) and math.isfinite(o.y))):
+            return cls(o.target, o.robot, o.fitness, o.x, o.y, o.stamp, o.step)
+        return cls._decode_checked(data, limits)
+
+    @classmethod
+    def _decode_checked(cls, data: bytes, limits: Limits | None) -> GBest:
         o = w.unpack(data, cls.KIND)
         m = cls(w.integer(w.field(o, "target"), "target"), w.integer(w.field(o, "robot"), "robot"),
                 w.number(w.field(o, "fitness"), "fitness"), w.number(w.field(o, "x"), "x"),
@@ -115,3 +163,42 @@ class GBest:
         if other is None:
             return True
         return (self.fitness, self.robot) < (other.fitness, other.robot)
+
+
+# The wire maps, typed: msgspec checks the types (no bool for an int or a float), the
+# decoders above the bounds. Unknown fields are ignored, as the checked decode does.
+_INT_END = 2**63  # w.integer's bound
+
+
+class _WireSensors(msgspec.Struct):
+    v: Any
+    robot: int
+    bits: int
+    reflex: bool
+    seq: int
+    stamp: float
+
+
+class _WireCmd(msgspec.Struct):
+    v: Any
+    robot: int
+    seq: int
+    left: float
+    right: float
+
+
+class _WireGBest(msgspec.Struct):
+    v: Any
+    target: int
+    robot: int
+    fitness: float
+    x: float
+    y: float
+    stamp: float
+    step: int
+
+
+_SENSORS = msgspec.msgpack.Decoder(_WireSensors)
+_CMD = msgspec.msgpack.Decoder(_WireCmd)
+_GBEST = msgspec.msgpack.Decoder(_WireGBest)
+_ENC = msgspec.msgpack.Encoder()
