@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from typing import cast
 
 from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, hand_replies, matches
 
@@ -131,6 +132,11 @@ class MemoryBus:
     def _apply_many(self, batch: list[tuple[Node, list[Output]]], force: bool = False) -> None:
         """Carry out nodes' outputs in order; their gets are answered after the round's
         puts and tokens, once per selector for every node that asked it."""
+        if len(batch) == 1 and all(type(o) is Put for o in batch[0][1]):  # the common case: puts only
+            node, outs = batch[0]
+            if force or id(node) not in self.dead:
+                self.queue.extend((node, cast(Put, o)) for o in outs)
+            return
         while batch:
             asked: dict[str, list[tuple[Node, Get]]] = {}
             for node, outs in batch:
@@ -175,9 +181,10 @@ class MemoryBus:
             self.puts += 1
             if self.tap is not None:
                 self.tap(item.key, item.payload, self.now)
-            for n, h in self._hearers(item.key):
-                if id(n) not in self.dead:
-                    self._apply(n, h(item.key, item.payload, self.now))
+            dead, key, payload, now = self.dead, item.key, item.payload, self.now
+            for n, h in self._hearers(key):
+                if id(n) not in dead and (outs := h(key, payload, now)):
+                    self._apply(n, outs)  # most handlers put nothing (a report, a command taken)
         else:
             for n, watches in self._watch:
                 if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):

@@ -9,6 +9,15 @@ decisions to the bit), then each one's command, kept until the runner calls that
 agent with the frame. Both runners call every agent with a frame before anything
 else happens, so nothing sees the difference but the CPU.
 
+The group takes a frame once where each agent alone would do the same work: the
+frame decoded and checked against the newest one taken once (all its agents took
+the same frames), the claims of the process's one inbox (agents/sharing.py
+`ClaimBatch`) handed to each agent only when there are any, the target centres
+read once; each agent's own pose, neighbours, ranges and observation then in one
+loop. Whatever is not that common case (a bad or replayed frame, a restarted pose
+source, claims held back by a link with faults, an agent with adopted or early
+claims) takes the agent-by-agent path, `AgentNode.accept` and `AgentCore.observe`.
+
 A process's agents live and die together: a test that freezes or kills one agent
 of a group on the in-memory bus sees its controller go on thinking (its commands
 are not sent), as it would not in a process of its own.
@@ -18,10 +27,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from agents import const
+from agents import const, laws
 from agents.agent import Outbox
-from agents.controllers import PaperController
-from agents.runtime import Output
+from agents.controllers import Observation, PaperController, Range
+from agents.messages import Frame, WheelCommand
+from agents.node import decode_shared
+from agents.runtime import Drops, Output
+from agents.sharing import Ready
 from agents.vecpaper import PaperBatch
 
 if TYPE_CHECKING:
@@ -41,6 +53,12 @@ class StepGroup:
         self.batch = PaperBatch([m.core.controller for m in members])  # type: ignore[misc]
         self.payload: bytes | None = None
         self.outs: dict[int, list[Output]] = {}  # id(agent) -> its answer to the frame, not yet collected
+        cfg = members[0].cfg
+        # One frame check, one claim inbox and one frame view serve them all
+        self.alike = all(m.cfg.limits == cfg.limits and m.core.sight is members[0].core.sight for m in members)
+        self.arena = (cfg.limits.width, cfg.limits.height)
+        self.centres: dict[int, tuple[float, float]] = {}
+        self.now = (-1, -1, 0.0)  # the (epoch, seq, stamp) of the frame the members take
 
     def frame(self, node: AgentNode, key: str, payload: bytes) -> list[Output]:
         # A new frame, or this one again for an agent that has answered it (a replay):
@@ -53,12 +71,18 @@ class StepGroup:
     def _answer_all(self, key: str, payload: bytes) -> dict[int, list[Output]]:
         outs: dict[int, list[Output]] = {}
         rows, obss, waiting = [], [], []
+        taken = self._check_all(key, payload)
         for r, m in enumerate(self.members):
-            frame = m.accept(key, payload)
-            if frame is None:
-                outs[id(m)] = []
-                continue
-            got = m.core.observe(frame)
+            if taken is None:
+                frame = m.accept(key, payload)  # the agent's own frame check
+                if frame is None:
+                    outs[id(m)] = []
+                    continue
+                got = m.core.observe(frame)
+            else:
+                frame, ready = taken
+                self._accept(m, frame, ready)
+                got = self._observe(m, frame) or m.core.observe(frame)
             if isinstance(got, Outbox):
                 outs[id(m)] = m.answer(got)
                 continue
@@ -69,3 +93,69 @@ class StepGroup:
             for (m, frame), d in zip(waiting, self.batch.step(rows, obss), strict=True):
                 outs[id(m)] = m.answer(m.core.act(frame, d))
         return outs
+
+    def _check_all(self, key: str, payload: bytes) -> tuple[Frame, Ready] | None:
+        """`AgentNode.accept`'s checks for every member at once, when they come out the
+        same for each: the frame and its claims from the process's inbox then, else None."""
+        first = self.members[0]
+        if not self.alike:
+            return None
+        frame = decode_shared(_UNCOUNTED, key, payload, Frame, first.cfg.limits)  # a bad one: counted per agent
+        last = first.last
+        if frame is None or not frame.advances(*last) or (frame.epoch != last[0] and last[0] >= 0):
+            return None
+        batch = first.edge.batch
+        if batch is None or any(m.last != last or m.edge.held or m.edge.batch is not batch for m in self.members):
+            return None
+        ready = batch.take(frame)  # once per frame: each agent's deliver_batch takes the same
+        if ready.late:
+            return None
+        self.now = (frame.epoch, frame.seq, frame.stamp)
+        self.centres = {t.target: (t.x, t.y) for t in frame.targets}  # read only, by every member
+        return frame, ready
+
+    def _accept(self, m: AgentNode, frame: Frame, ready: Ready) -> None:
+        """What `AgentNode.accept` does after its checks, in the same order among the members
+        (one's claims are taken after the one before it observed: the history they check
+        against is shared)."""
+        m.last = self.now
+        if not ready.claims:  # nothing to count or take
+            m.edge.seq = frame.seq
+            return
+        got = m.edge.deliver_batch(frame)
+        assert got is ready
+        if not m.core.on_batch(ready):
+            for claim in ready.others(m.robot):
+                m._take(claim)
+
+    def _observe(self, m: AgentNode, frame: Frame) -> Observation | Outbox | None:
+        """`AgentCore.observe` for the usual agent (no adopted or early claims to settle);
+        None for the others (AgentCore.observe settles those first)."""
+        core = m.core
+        if core.provisional or core.pending:
+            return None
+        core.centres = self.centres
+        view = core.sight.see(frame)
+        core.newest = frame.stamp
+        robot = m.robot
+        me = view.pose(robot)
+        if me is None or frame.stamp - me.stamp > const.POSE_STALE_AFTER:
+            core.stale_frames += 1
+            return Outbox(WheelCommand(robot, frame.seq, 0.0, 0.0), None)
+        sensors = core.sensors
+        ranges = tuple(Range(t.target, laws.distance((me.x, me.y), (t.x, t.y)), t.radius) for t in frame.targets)
+        obs = Observation(robot, frame.stamp, me, view.others(robot, core.sees), frame.targets,
+                          sensors.bits if sensors else 0, core.gbest, ranges, tuple(core.heard),
+                          bool(sensors and sensors.reflex), self.arena)
+        core.heard = []
+        return obs
+
+
+class _Uncounted(Drops):
+    """Where the group's own look at a frame counts nothing: the agents count a bad one."""
+
+    def add(self, key: str, reason: str) -> None:
+        return None
+
+
+_UNCOUNTED = _Uncounted()

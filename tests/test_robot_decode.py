@@ -58,8 +58,8 @@ def test_typed_decode_gives_the_checked_decodes_message_or_reason(kind, make, li
             data = rng.choice([data + b"\x00", data[:-1], b"\x93\x01\x02\x03", b"", b"\xc1"])
         fast, checked = _outcome(kind.decode, data, limits), _outcome(kind._decode_checked, data, limits)
         assert fast == checked, (o, data)
-        assert type(fast) is str or all(type(getattr(fast, f)) is type(getattr(checked, f)) for f in o if f != "v"
-                                          and f != "extra" and hasattr(fast, f))
+        fields = [f for f in o if f not in {"v", "extra"}]
+        assert type(fast) is str or all(type(getattr(fast, f)) is type(getattr(checked, f)) for f in fields)
         outcomes["reason" if isinstance(fast, str) else "message"] += 1
     assert min(outcomes.values()) > 200, outcomes  # both outcomes exercised
 

@@ -77,6 +77,9 @@ class WorldNode(Survival, NodeBase):
         self.end_reason = ""
         self.summary: dict[str, Any] | None = None
         self.path_end_at: float | None = None  # s simulated: every moving target at its path's end
+        # Each robot's command and sensors keys, spelled once (keys.py) instead of per message
+        self.cmd_keys = [keys.cmd_key(i) for i in range(self.arena.n)]
+        self.sensors_keys = [keys.sensors_key(i) for i in range(self.arena.n)]
 
     # --- the node interface -------------------------------------------------------
     def routes(self) -> dict[str, Handler]:
@@ -187,7 +190,7 @@ class WorldNode(Survival, NodeBase):
         cmd = self.drops.decode(key, payload, WheelCommand.decode, self.sc.limits)
         if cmd is None:
             return []
-        if keys.cmd_key(cmd.robot) != key:
+        if (self.cmd_keys[cmd.robot] if cmd.robot < len(self.cmd_keys) else keys.cmd_key(cmd.robot)) != key:
             self.drops.add(key, f"command for robot {cmd.robot} on the wrong key")
             return []
         self.latest[cmd.robot] = (cmd, now)
@@ -261,7 +264,7 @@ class WorldNode(Survival, NodeBase):
     def _step_puts(self, k: int) -> list[Output]:
         """What step k puts: the radios' sensor reports, then the camera's frame."""
         a = self.arena
-        puts: list[Output] = [Put(keys.sensors_key(i), self._report(i).encode()) for i in range(a.n)]
+        puts: list[Output] = [Put(key, self._report(i).encode()) for i, key in enumerate(self.sensors_keys)]
         return [*puts, Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
 
     def _report(self, i: int) -> SensorReport:
