@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 
 from agents import const, laws
 from agents.agent import Outbox
-from agents.controllers import Observation, PaperController, Range
-from agents.messages import Frame, WheelCommand
+from agents.controllers import Observation, PaperController, Plan, Range
+from agents.messages import Frame, Pose, WheelCommand
 from agents.node import decode_shared
 from agents.runtime import Drops, Output
 from agents.sharing import Ready
@@ -47,6 +47,9 @@ def can_step_together(nodes: list[AgentNode]) -> bool:
                                   n.core.controller.cfg == first.cfg for n in nodes)  # type: ignore[attr-defined]
 
 
+PLACE = Plan((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.0, 0, None, [], 0.0, 0.0)  # a place held in a list
+
+
 class StepGroup:
     def __init__(self, members: list[AgentNode]) -> None:
         self.members = members
@@ -55,7 +58,8 @@ class StepGroup:
         self.outs: dict[int, list[Output]] = {}  # id(agent) -> its answer to the frame, not yet collected
         cfg = members[0].cfg
         # One frame check, one claim inbox and one frame view serve them all
-        self.alike = all(m.cfg.limits == cfg.limits and m.core.sight is members[0].core.sight for m in members)
+        self.sight = members[0].core.sight
+        self.alike = all(m.cfg.limits == cfg.limits and m.core.sight is self.sight for m in members)
         self.arena = (cfg.limits.width, cfg.limits.height)
         self.centres: dict[int, tuple[float, float]] = {}
         self.now = (-1, -1, 0.0)  # the (epoch, seq, stamp) of the frame the members take
@@ -70,15 +74,19 @@ class StepGroup:
 
     def _answer_all(self, key: str, payload: bytes) -> dict[int, list[Output]]:
         outs: dict[int, list[Output]] = {}
-        rows, obss, waiting = [], [], []
+        rows: list[int] = []
+        obss: list[Observation | Plan] = []
+        waiting: list[tuple[AgentNode, Frame]] = []
+        plain: list[tuple[int, AgentNode, Pose]] = []  # (place in rows, agent, its pose): planned as arrays
         taken = self._check_all(key, payload)
         for r, m in enumerate(self.members):
             if taken is None:
-                frame = m.accept(key, payload)  # the agent's own frame check
-                if frame is None:
+                mine = m.accept(key, payload)  # the agent's own frame check
+                if mine is None:
                     outs[id(m)] = []
                     continue
-                got = m.core.observe(frame)
+                frame = mine
+                got: Observation | Outbox | Pose = m.core.observe(frame)
             else:
                 frame, ready = taken
                 self._accept(m, frame, ready)
@@ -86,13 +94,28 @@ class StepGroup:
             if isinstance(got, Outbox):
                 outs[id(m)] = m.answer(got)
                 continue
+            if isinstance(got, Pose):
+                plain.append((len(rows), m, got))
             rows.append(r)
-            obss.append(got)
+            obss.append(PLACE if isinstance(got, Pose) else got)  # a pose's plan is filled in below
             waiting.append((m, frame))
+        if plain:
+            self._plan_plain(plain, rows, obss, waiting[0][1])
         if rows:
             for (m, frame), d in zip(waiting, self.batch.step(rows, obss), strict=True):
                 outs[id(m)] = m.answer(m.core.act(frame, d))
         return outs
+
+    def _plan_plain(self, plain: list[tuple[int, AgentNode, Pose]], rows: list[int],
+                    obss: list[Observation | Plan], frame: Frame) -> None:
+        """The plans of the agents whose plan reads only poses, targets and gBest, together
+        (PaperBatch.plan_many); those inside their target area settle from an observation."""
+        robots = [[(q.x, q.y) for q in self.sight.view.others(m.robot, m.core.sees)]  # type: ignore[union-attr]
+                  for _, m, _ in plain]
+        got = self.batch.plan_many([rows[k] for k, _, _ in plain], [me for _, _, me in plain], robots,
+                                   frame.targets, [m.core.gbest for _, m, _ in plain], frame.stamp)
+        for (k, m, me), pl in zip(plain, got, strict=True):
+            obss[k] = pl if pl is not None else self._observation(m, me, frame)
 
     def _check_all(self, key: str, payload: bytes) -> tuple[Frame, Ready] | None:
         """`AgentNode.accept`'s checks for every member at once, when they come out the
@@ -128,23 +151,30 @@ class StepGroup:
             for claim in ready.others(m.robot):
                 m._take(claim)
 
-    def _observe(self, m: AgentNode, frame: Frame) -> Observation | Outbox | None:
-        """`AgentCore.observe` for the usual agent (no adopted or early claims to settle);
-        None for the others (AgentCore.observe settles those first)."""
+    def _observe(self, m: AgentNode, frame: Frame) -> Observation | Outbox | Pose | None:
+        """`AgentCore.observe` for the usual agent (no adopted or early claims to settle),
+        and for one whose plan reads nothing but poses, targets and gBest (no sensor
+        fired, no obstacle remembered) only its pose (`_plan_plain`); None for the
+        others (AgentCore.observe settles those first)."""
         core = m.core
         if core.provisional or core.pending:
             return None
         core.centres = self.centres
         view = core.sight.see(frame)
         core.newest = frame.stamp
-        robot = m.robot
-        me = view.pose(robot)
+        me = view.pose(m.robot)
         if me is None or frame.stamp - me.stamp > const.POSE_STALE_AFTER:
             core.stale_frames += 1
-            return Outbox(WheelCommand(robot, frame.seq, 0.0, 0.0), None)
-        sensors = core.sensors
+            return Outbox(WheelCommand(m.robot, frame.seq, 0.0, 0.0), None)
+        if not (core.sensors and core.sensors.bits) and not core.controller.memory.points:  # type: ignore[attr-defined]
+            core.heard = []  # what the observation would have taken
+            return me
+        return self._observation(m, me, frame)
+
+    def _observation(self, m: AgentNode, me: Pose, frame: Frame) -> Observation:
+        core, sensors = m.core, m.core.sensors
         ranges = tuple(Range(t.target, laws.distance((me.x, me.y), (t.x, t.y)), t.radius) for t in frame.targets)
-        obs = Observation(robot, frame.stamp, me, view.others(robot, core.sees), frame.targets,
+        obs = Observation(m.robot, frame.stamp, me, self.sight.see(frame).others(m.robot, core.sees), frame.targets,
                           sensors.bits if sensors else 0, core.gbest, ranges, tuple(core.heard),
                           bool(sensors and sensors.reflex), self.arena)
         core.heard = []

@@ -20,13 +20,16 @@ numpy's cos and sin. tests/test_vecpaper.py runs the five paper scenarios both w
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from itertools import chain
 
 import numpy as np
 
-from agents.const import ROBOT_DIAMETER, WHEEL_BASE
+from agents import laws
+from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, WHEEL_BASE
 from agents.controllers import ROBOT_LOOKAHEAD, Decision, Observation, PaperController, Plan
+from agents.laws import Vec
+from agents.messages import GBest, Pose, Target
 from agents.steering import HEADING_STEP, ObstacleMemory
 
 DRAWS = 16  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
@@ -112,14 +115,20 @@ class PaperBatch:
         self.buf = np.zeros((len(ctrls), 4 * DRAWS))  # each row: the next values of one generator
         self.at = np.full(len(ctrls), 4 * DRAWS)  # next unread column per row (at the end: refill)
         self.finished = {"arrays": 0, "alone": 0}  # decisions past the draws, by which end
+        self.planned = {"arrays": 0, "alone": 0}  # plans by plan_many, or by each controller's plan
 
-    def step(self, rows: list[int], obss: list[Observation]) -> list[Decision]:
-        """What `self.ctrls[r].step(obs)` gives for each row and its observation."""
+    def step(self, rows: list[int], obss: list[Observation | Plan]) -> list[Decision]:
+        """What `self.ctrls[r].step(obs)` gives for each row and its observation (or its
+        plan already, from `plan_many`)."""
         out: list[Decision | None] = [None] * len(rows)
         plans: list[Plan] = []
         where: list[int] = []
         for k, (r, obs) in enumerate(zip(rows, obss, strict=True)):
-            got = self.ctrls[r].plan(obs)
+            if type(obs) is Plan:
+                got: Plan | Decision = obs
+            else:
+                got = self.ctrls[r].plan(obs)  # type: ignore[arg-type]
+                self.planned["alone"] += 1
             if isinstance(got, Decision):
                 out[k] = got
             else:
@@ -130,6 +139,49 @@ class PaperBatch:
                 out[k] = d
         assert all(d is not None for d in out)
         return out  # type: ignore[return-value]
+
+    def plan_many(self, rows: list[int], mes: list[Pose], robots: list[list[Vec]], targets: tuple[Target, ...],
+                  gbests: list[Mapping[int, GBest]], stamp: float) -> list[Plan | None]:
+        """`PaperController.plan` for agents whose plan only reads their pose, the robots
+        in sight, the targets and gBest (no sensor firing, no obstacle remembered: the
+        caller's choice), as arrays: the nearest target, pBest, the claim, the bearing.
+        None for an agent inside its target area (it settles: the scalar plan, from its
+        observation); pBest is then untouched, as plan has not begun for it."""
+        ids = [t.target for t in targets]
+        if not targets or len(set(ids)) != len(ids):
+            return [None] * len(rows)  # no target: STOP; a repeated id: target_of's own rule
+        cfg, m = self.cfg, len(rows)
+        order = sorted(range(len(targets)), key=ids.__getitem__)  # ties go to the lower id
+        tg = [targets[j] for j in order]
+        px, py = column([me.x for me in mes]), column([me.y for me in mes])
+        d = np.stack([each(math.hypot, px - t.x, py - t.y) for t in tg], axis=1)  # laws.distance per target
+        near = d.argmin(axis=1)  # the first of equals: the lower id
+        dist = d[np.arange(m), near]
+        cx, cy = column([tg[j].x for j in near.tolist()]), column([tg[j].y for j in near.tolist()])
+        inside = dist <= column([tg[j].radius for j in near.tolist()]) - ROBOT_RADIUS - cfg.park_margin
+        theta_t = each(math.atan2, cy - py, cx - px)  # laws.bearing
+        out: list[Plan | None] = [None] * m
+        for k, (r, me, j, dk, ins, cxk, cyk, bear) in enumerate(zip(
+                rows, mes, near.tolist(), dist.tolist(), inside.tolist(), cx.tolist(), cy.tolist(), theta_t.tolist(),
+                strict=True)):
+            if ins:
+                continue
+            ctrl, tid = self.ctrls[r], tg[j].target
+            centre = (cxk, cyk)
+            p = (me.x, me.y)
+            pb = ctrl.pbest.get(tid)
+            if pb is None or dk < laws.distance(pb, centre):
+                pb = ctrl.pbest[tid] = p
+            known = gbests[k].get(tid)
+            claim = None
+            if known is None or laws.distance(pb, centre) < laws.distance((known.x, known.y), centre):
+                claim = GBest(tid, me.robot, laws.distance(pb, centre), pb[0], pb[1], stamp)
+                gb = pb
+            else:
+                gb = (known.x, known.y)
+            out[k] = Plan(p, pb, gb, dk, bear, tid, claim, robots[k], me.theta, stamp)
+            self.planned["arrays"] += 1
+        return out
 
     def _draw(self, rows: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
               vel: np.ndarray) -> np.ndarray:

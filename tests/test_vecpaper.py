@@ -36,6 +36,8 @@ def _same(sc, monkeypatch):
     assert alone[0] == together[0], "every command and claim, byte for byte"
     assert np.array_equal(alone[1], together[1])
     assert alone[2:4] == together[2:4]
+    assert together[4].batch.planned["arrays"] > 0 and together[4].batch.planned["alone"] > 0, \
+        together[4].batch.planned  # pBest and the claim as arrays, and by each controller's plan
     return together[4].batch.finished
 
 
