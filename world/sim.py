@@ -26,6 +26,7 @@ RAY_OFFSETS = tuple(np.linspace(-SENSOR_HALF_BEAM, SENSOR_HALF_BEAM, 5))
 # Above this many robots, robot-robot sensing and contacts look only at pairs a cell
 # list finds close (O(n)); below, every pair (O(n^2) numpy is faster for few robots).
 # Both compute each pair's figures with the same operations, so results are identical.
+RAY_ANGLES = np.array([[a + o for o in RAY_OFFSETS] for a in SENSOR_ANGLES])  # rad, 3 sensors x 5 rays
 GRID_ABOVE = 64
 SENSOR_WEIGHTS = const.SENSOR_BITS  # left, front, right, as in SENSOR_ANGLES
 
@@ -91,8 +92,7 @@ class Arena:
         or another robot."""
         n = self.n
         x, y, th = self.state[:, 0], self.state[:, 1], self.state[:, 2]
-        ang = np.array([[a + o for o in RAY_OFFSETS] for a in SENSOR_ANGLES])  # 3 sensors x 5 rays
-        a = th[:, None, None] + ang[None]  # n x 3 x 5
+        a = th[:, None, None] + RAY_ANGLES[None]  # n x 3 x 5
         dx, dy = np.cos(a), np.sin(a)
         ox, oy = x[:, None, None] + ROBOT_RADIUS * dx, y[:, None, None] + ROBOT_RADIUS * dy
         ex, ey = ox + SENSOR_RANGE * dx, oy + SENSOR_RANGE * dy
