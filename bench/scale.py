@@ -1,7 +1,8 @@
 """Scale benchmark: 6 to 10000 robots, each figure a ratio to the numpy reference.
 
     .venv/bin/python bench/scale.py [--sizes 6,50,100,1000,5000,10000] [--zenoh-max 1000] [--split]
-    (--split: CPU per step by part, the controllers one by one and stepped together)
+    (--split: CPU per step by part, the controllers one by one and stepped together;
+     --parts: CPU per step of the in-process run itself by where it goes)
     .venv/bin/python bench/scale.py --flood shared|per-agent --sizes 1000,5000
 
 Per size, in this run: the reference (bench/reference.py at the same n, steps
@@ -136,6 +137,49 @@ def split(n: int, steps: int = 10, together: bool = False) -> dict[str, float]:
     return {k: round(v, 2) for k, v in tot.items()}
 
 
+def parts(n: int) -> dict[str, float]:
+    """CPU ms per step of an in-process run (world/local.py, LOCAL_STEPS[n] steps, set-up
+    and first steps included) by where it goes, each part timed by wrapping its calls
+    (so a little high): the hosted agents' answers to frames (of which the controllers'
+    batch, of which its arrays), each agent's sensor report, the world's step and puts."""
+    import agents.node
+    import agents.together
+    import agents.vecpaper
+    import world.core
+    import world.sim
+
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = load_scenario(scenario(n, LOCAL_STEPS[n] * 0.04, Path(tmp), "lockstep"))
+    spent: dict[str, float] = {}
+    where = [(agents.together.StepGroup, "_answer_all", "group_answer_ms"),
+             (agents.vecpaper.PaperBatch, "step", "batch_step_ms"),
+             (agents.vecpaper.PaperBatch, "_draw_and_finish", "batch_arrays_ms"),
+             (agents.node.AgentNode, "_sensors", "sensors_ms"), (AgentCore, "on_frame", "alone_frame_ms"),
+             (world.sim.Arena, "step", "arena_step_ms"), (world.core.WorldNode, "_step_puts", "world_puts_ms")]
+
+    def timed(f: Any, label: str) -> Any:
+        def g(*a: Any) -> Any:
+            t = time.process_time()
+            try:
+                return f(*a)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.process_time() - t
+        return g
+
+    keep = [(cls, name, getattr(cls, name)) for cls, name, _ in where]
+    for (cls, name, label), (_, _, f) in zip(where, keep, strict=True):
+        setattr(cls, name, timed(f, label))
+    try:
+        t0 = time.process_time()
+        s, _ = run_local(sc)
+        total = time.process_time() - t0
+    finally:
+        for cls, name, f in keep:
+            setattr(cls, name, f)
+    return {"total_ms": round(total * 1e3 / s["steps"], 2),
+            **{k: round(v * 1e3 / s["steps"], 2) for k, v in spent.items()}}
+
+
 def flood(n: int, shared: bool) -> dict[str, float]:
     """CPU s of the first claims as the hosted agent nodes handle them: every claim of
     step 0 fanned out to each node subscribed to claims, then frame 1 (its
@@ -194,7 +238,13 @@ def main() -> None:
     p.add_argument("--local", type=int, help=argparse.SUPPRESS)  # the child's job
     p.add_argument("--split", action="store_true", help="only where a step's CPU goes, per size")
     p.add_argument("--flood", choices=("shared", "per-agent"), help="only the first claims' cost, per size")
+    p.add_argument("--parts", action="store_true", help="only where an in-process step's CPU goes, per size")
     a = p.parse_args()
+    if a.parts:
+        for n in [int(x) for x in a.sizes.split(",")]:
+            with calm_gc(n):
+                print(json.dumps({"robots": n, **parts(n)}), flush=True)
+        return
     if a.local:
         print(json.dumps(local(a.local)))
         return

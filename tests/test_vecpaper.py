@@ -92,3 +92,34 @@ def test_a_host_of_100_agents_over_zenoh_is_the_in_process_run(tmp_path):
     gbest = {k: v for k, v in ref["gbest"].items() if k != "gbest_delay_sum_s"}
     assert {k: got["gbest"][k] for k in gbest} == gbest
     assert got["steps"] == 50 and got["missed_commands"] == 0
+
+
+def _faulty_run(sc, together: bool):
+    """An in-process run with a replayed frame and a broken one put on the frame key
+    after step 20: every put, and each agent's figures and drop counts."""
+    from agents import keys
+
+    world, agents = swarm_nodes(sc, together=together)
+    puts: list[tuple[str, bytes]] = []
+    bus = MemoryBus([*agents, world], lambda k, p, _now: puts.append((k, p)))
+    bus.run(until=lambda: world.arena.k >= 20)
+    last = next(p for k, p in reversed(puts) if k == keys.FRAME)
+    bus.inject(keys.FRAME, last)  # a replay: every agent drops it, none answers twice
+    bus.inject(keys.FRAME, b"\xc1 not msgpack")
+    bus.pump()
+    return puts, [(a.stats().figures, a.stats().dropped) for a in agents], agents[0].group
+
+
+def test_a_group_drops_a_replayed_and_a_broken_frame_as_each_agent_alone(monkeypatch):
+    """The group's one frame check (agents/together.py) counts a replay and a bad frame
+    in every agent, as each agent's own check does, and the run goes on the same."""
+    sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / "paper-1-one-target.toml"), time_limit=2.0)
+    alone = _faulty_run(sc, False)
+    monkeypatch.setattr(const, "STEP_TOGETHER_MIN", 2)
+    together = _faulty_run(sc, True)
+    assert alone[2] is None and together[2] is not None
+    assert alone[0] == together[0]
+    assert alone[1] == together[1]
+    dropped = together[1][0][1]
+    assert all(f["replayed_frames"] == 1 for f, _ in together[1])
+    assert dropped["swarm/frame"] == 2 * sc.robots, dropped  # the host's one count: each agent's replay and bad frame
