@@ -79,7 +79,10 @@ def local(n: int) -> dict[str, Any]:
     s, _ = run_local(sc, tap=tap)
     marks.append(time.process_time())
     steady = (len(marks) - 1 - WARM) / (marks[-1] - marks[WARM])
-    return {"local_steps_per_cpu_s": round(steady, 1), "first_steps_s": round(marks[WARM] - marks[0], 3),
+    # The least CPU one steady step took: the figure a loaded machine disturbs least
+    best = min(b - a for a, b in zip(marks[WARM:], marks[WARM + 1:], strict=False))
+    return {"local_steps_per_cpu_s": round(steady, 1), "best_step_ms": round(best * 1e3, 3),
+            "first_steps_s": round(marks[WARM] - marks[0], 3),
             "setup_s": round(marks[0] - t0, 3), "steps": s["steps"],
             "peak_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)}
 
@@ -226,7 +229,8 @@ def zenoh(n: int, d: Path) -> dict[str, Any]:
                 "missed_fraction": round(s["missed_ticks"] / max(1, s["steps"] * n), 4)}
 
 
-COLS = ["robots", "ref_steps_per_cpu_s", "local_steps_per_cpu_s", "local_ratio", "first_steps_s", "peak_mb",
+COLS = ["robots", "ref_steps_per_cpu_s", "local_steps_per_cpu_s", "local_ratio", "best_step_ms", "first_steps_s",
+        "peak_mb",
         "ref_steps_per_wall_s", "zenoh_steps_per_s", "zenoh_ratio", "lat_p50_ms", "lat_p99_ms", "missed_fraction",
         "late_ticks"]
 
