@@ -35,9 +35,10 @@ from reference import rate  # bench/ is on the path when this file runs
 from agents import keys
 from agents.agent import AgentCore, Outbox, shared_sight
 from agents.config import AgentConfig
-from agents.controllers import Observation
+from agents.controllers import Observation, PaperController
 from agents.messages import Frame
 from agents.runtime import calm_gc
+from agents.sight import FrameView
 from agents.vecpaper import PaperBatch
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
@@ -144,7 +145,8 @@ def parts(n: int) -> dict[str, float]:
     """CPU ms per step of an in-process run (world/local.py, LOCAL_STEPS[n] steps, set-up
     and first steps included) by where it goes, each part timed by wrapping its calls
     (so a little high): the hosted agents' answers to frames (of which the controllers'
-    batch, of which its arrays), each agent's sensor report, the world's step and puts."""
+    batch, of which its arrays), agents alone (of which their controllers), the frame
+    view's neighbour query, each agent's sensor report, the world's step and puts."""
     import agents.node
     import agents.together
     import agents.vecpaper
@@ -158,7 +160,8 @@ def parts(n: int) -> dict[str, float]:
              (agents.vecpaper.PaperBatch, "step", "batch_step_ms"),
              (agents.vecpaper.PaperBatch, "_draw_and_finish", "batch_arrays_ms"),
              (agents.node.AgentNode, "_sensors", "sensors_ms"), (AgentCore, "on_frame", "alone_frame_ms"),
-             (world.sim.Arena, "step", "arena_step_ms"), (world.core.WorldNode, "_step_puts", "world_puts_ms")]
+             (world.sim.Arena, "step", "arena_step_ms"), (world.core.WorldNode, "_step_puts", "world_puts_ms"),
+             (PaperController, "step", "controllers_alone_ms"), (FrameView, "_neighbours", "neighbours_ms")]
 
     def timed(f: Any, label: str) -> Any:
         def g(*a: Any) -> Any:
