@@ -27,12 +27,14 @@ from collections.abc import Generator
 from contextlib import closing
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from agents.config import ConfigError
-from swarm import analysis, expplot
 from swarm.progress import Progress
 from swarm.sweep import Sweep, Trial, dump_toml, expand, load_sweep, row, scenario_data
+
+if TYPE_CHECKING:
+    from swarm import analysis
 
 __all__ = ["load_sweep", "main", "run_sweep"]
 FRONT = ("trial", "cell", "scenario_file", "seed")
@@ -168,6 +170,10 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 def report(sw: Sweep, out: Path, rows: dict[str, dict[str, Any]]) -> list[analysis.Cell]:
     """results.csv, summary.csv, comparisons.csv, summary.md and the plots, from whatever is finished."""
+    # Here, not at the top: every spawned trial worker imports this module, and scipy
+    # (swarm.stats, under analysis) costs it ~1.3 s of CPU it never uses.
+    from swarm import analysis, expplot
+
     trials = expand(sw)
     order = {t.ident: i for i, t in enumerate(trials)}
     ordered = sorted((r for r in rows.values() if r["trial"] in order), key=lambda r: order[r["trial"]])

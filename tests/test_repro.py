@@ -27,13 +27,23 @@ def test_same_seed_over_zenoh_under_load_is_the_in_memory_run(tmp_path):
     assert "time_limit = 8.0" in SHORT
     ref = figures(run_local(load_scenario(sc, 5))[0])
     assert ref["gbest"]["gbest_heard"] > 500  # claims flow every step: room for them to overtake
+    # The two runs go at once, beside the burner: each loads the CPU for the other too (more
+    # load than one run at a time, in half the wall, and the burner burns half as long).
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    runs: list[subprocess.Popen[bytes]] = []
+    logs = [tmp_path / f"run{i}.log" for i in range(2)]
     try:
-        for i in range(2):
-            out = tmp_path / f"run{i}"
-            subprocess.run(swarm_cmd("run", str(sc), "--seed", "5", "--out", str(out)), check=True,
-                           capture_output=True, timeout=180)
-            assert figures(json.loads((out / "summary.json").read_text())) == ref, f"run {i} differs"
+        for i, log in enumerate(logs):
+            with log.open("wb") as fh:
+                runs.append(subprocess.Popen(swarm_cmd("run", str(sc), "--seed", "5", "--out", str(tmp_path / f"run{i}")),
+                                             stdout=fh, stderr=subprocess.STDOUT))
+        for r in runs:
+            r.wait(timeout=180)
     finally:
-        burner.kill()
-        burner.wait()
+        for p in [burner, *runs]:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+    for i, (r, log) in enumerate(zip(runs, logs, strict=True)):
+        assert r.returncode == 0, log.read_text(errors="replace")[-2000:]
+        assert figures(json.loads((tmp_path / f"run{i}" / "summary.json").read_text())) == ref, f"run {i} differs"
