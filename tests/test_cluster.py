@@ -68,8 +68,10 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 
 def test_a_sweep_gives_the_same_results_csv_on_the_cluster_as_on_the_local_pool(tmp_path, cluster):
-    # both controllers: the study runs the improved one, whose planner state must not leak between trials
-    sweep = _sweep(tmp_path, SCENARIOS / "paper-1-one-target.toml", 2, 15.0,
+    # both controllers: the study runs the improved one, whose planner state must not leak between trials.
+    # 8 s simulated (was 15): state left by a trial acts from the next one's first step, and by 8 s
+    # the improved trials already differ by topology (seed 1: five of the six paths).
+    sweep = _sweep(tmp_path, SCENARIOS / "paper-1-one-target.toml", 2, 8.0,
                    'controller.name = ["paper", "improved"]\n')
     sw = load_sweep(sweep)
     for name, extra in (("local", ["--jobs", "2"]), ("dask", ["--executor", f"dask://{cluster}"])):
