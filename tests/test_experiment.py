@@ -10,6 +10,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from swarmkit import SCENARIOS, client_args, wait_for
 
 from agents.bus import session_for
@@ -50,11 +51,19 @@ def _run(tmp: Path, name: str, *extra: str) -> tuple[dict, np.ndarray]:
     return json.loads((out / "summary.json").read_text()), pose_track(frames(rec))[1]
 
 
-def test_zenoh_and_in_process_give_the_same_trajectory_with_faults_and_hosted_agents(tmp_path):
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, np.ndarray]:
+    """The faulty scenario in-process, recorded, once for the module: the reference of the
+    Zenoh run below and the recording the replay test plays back."""
+    tmp = tmp_path_factory.mktemp("inproc")
+    return (tmp, *_run(tmp, "local", "--in-process"))
+
+
+def test_zenoh_and_in_process_give_the_same_trajectory_with_faults_and_hosted_agents(tmp_path, in_process):
     # Agents hosted three to a process over Zenoh against the in-process mode; radius
     # topology, loss, delay and jitter on: every draw must land the same in both.
     zs, zt = _run(tmp_path, "zenoh", "--per-process", "3")
-    ls, lt = _run(tmp_path, "local", "--in-process")
+    _, ls, lt = in_process
     assert zt.shape == lt.shape == (500, 6, 3)
     assert np.array_equal(zt, lt)
     assert zs["reach_time_s"] == ls["reach_time_s"] and zs["path_length_cm"] == ls["path_length_cm"]
@@ -71,14 +80,14 @@ def test_zenoh_and_in_process_give_the_same_trajectory_with_faults_and_hosted_ag
     assert 0.2 + 0.04 <= mean_delay <= 0.2 + 0.1 + 0.04, mean_delay  # delay + mean jitter + one frame
 
 
-def test_record_then_replay_gives_the_same_poses(tmp_path, fleet, router):
-    _, original = _run(tmp_path, "rec", "--in-process")
+def test_record_then_replay_gives_the_same_poses(tmp_path, fleet, router, in_process):
+    rec_dir, _, original = in_process
     again = tmp_path / "again.mcap"
     with session_for(ZenohConfig(mode="client", connect=(router,))) as s, recording(s, again) as log:
         # The recorder's subscription must reach the router before the replay starts.
         wait_for(lambda: s.put("swarm/probe", b"") or log.count > 0, 10, "the recorder's subscription")
         probes = log.count
-        fleet.start("replay", swarm_cmd("replay", str(tmp_path / "rec.mcap"), "--speed", "20",
+        fleet.start("replay", swarm_cmd("replay", str(rec_dir / "local.mcap"), "--speed", "20",
                                         *client_args(router)))
         fleet.children["replay"].proc.wait(timeout=60)
         assert fleet.children["replay"].proc.returncode == 0
