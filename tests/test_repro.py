@@ -35,8 +35,8 @@ def test_same_seed_over_zenoh_under_load_is_the_in_memory_run(tmp_path):
     try:
         for i, log in enumerate(logs):
             with log.open("wb") as fh:
-                runs.append(subprocess.Popen(swarm_cmd("run", str(sc), "--seed", "5", "--out", str(tmp_path / f"run{i}")),
-                                             stdout=fh, stderr=subprocess.STDOUT))
+                cmd = swarm_cmd("run", str(sc), "--seed", "5", "--out", str(tmp_path / f"run{i}"))
+                runs.append(subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT))
         for r in runs:
             r.wait(timeout=180)
     finally:
