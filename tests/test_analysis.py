@@ -108,10 +108,16 @@ def test_plan_prints_trials_time_and_seeds_needed(tmp_path):
 
     from swarm.launch import swarm_cmd
 
+    # A small arena with the target near home: the pilot's trials all reach (the spread needs
+    # finite times) in about half of paper-1's time, and the plan prints the same lines.
+    small = tmp_path / "small.toml"
+    small.write_text('name = "plan-small"\nseed = 1\ntime_limit = 80.0\n[arena]\nwidth = 200.0\nheight = 150.0\n'
+                     '[robots]\ncount = 6\nhome = [0.0, 0.0, 50.0, 40.0]\n'
+                     '[[targets]]\nx = 120.0\ny = 90.0\nradius = 25.0\n')
     p = tmp_path / "plan.toml"
     p.write_text(f"""
 name = "plan"
-scenarios = ["{SCENARIOS / 'paper-1-one-target.toml'}"]
+scenarios = ["{small}"]
 seeds = 30
 mode = "in-process"
 [set]
@@ -124,6 +130,6 @@ sharing.loss = [0.0, 0.5]
     assert got.returncode == 0, got.stderr
     out = got.stdout
     assert "60 trials = 1 scenario(s) x 2 sharing.loss x 30 seeds" in out
-    assert "pilot: 4 trials run" in out and "estimated wall time here: " in out
+    assert "pilot: 4 trials run" in out and "0% never all reached" in out and "estimated wall time here: " in out
     assert "to detect a 8 s shift in median time with power 0.8" in out and "over the sweep's 1 comparisons" in out
     assert not (tmp_path / "trials").exists()  # a plan runs nothing of the sweep's own
