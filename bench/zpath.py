@@ -1,9 +1,10 @@
 """The Zenoh path, before and after: two source trees interleaved in one run.
 
-    nice -n 10 .venv/bin/python bench/zpath.py --base /tmp/main-tree [--rounds 2] [--cases 6x1,50x1,...]
+    nice -n 10 .venv/bin/python bench/zpath.py --tree before=/tmp/main-tree [--tree queued=/tmp/other]
+        [--rounds 2] [--cases 6x1:lockstep:20,...]
 
 Each case (robots x agents per process, lockstep or real time) runs once per
-round on each tree, the order swapped every round so both see the same load;
+round on each tree (this one is "after"), the order rotated every round so all see the same load;
 each run is `swarm.run.run` in a child whose PYTHONPATH is the tree (its own
 agent, world and router processes come from that tree). Per run: simulated steps
 per wall second (lockstep), frame -> command latency p50/p99, missed (tick,
@@ -60,7 +61,7 @@ def one(tree: Path, case: str) -> dict[str, Any]:
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--base", type=Path, help="the tree to compare with (e.g. a copy of main)")
+    p.add_argument("--tree", action="append", default=[], help="NAME=PATH of a tree to compare with (a copy of main)")
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--cases", default=CASES, help="ROBOTSxPER_PROCESS:lockstep|realtime:SIM_S, comma separated")
     p.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
@@ -71,12 +72,12 @@ def main() -> None:
         return
     from reference import rate
 
-    trees = {"after": HERE.parent} | ({"before": a.base.resolve()} if a.base else {})
+    trees = {"after": HERE.parent} | {t.split("=", 1)[0]: Path(t.split("=", 1)[1]).resolve() for t in a.tree}
     for r in range(a.rounds):
         for case in a.cases.split(","):
             n = int(case.split("x")[0])
             ref_wall = rate(n)[1]
-            names = list(trees) if r % 2 == 0 else list(trees)[::-1]
+            names = list(trees)[r % len(trees):] + list(trees)[:r % len(trees)]
             for name in names:
                 got = one(trees[name], case)
                 if "steps_per_s" in got and case.split(":")[1] == "lockstep":
