@@ -211,7 +211,7 @@ class ImprovedController:
         gaps = [SAFE_GAP if mine.distance > mine.radius + SAFE_GAP else SETTLE_GAP for _ in movers]
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
                                 [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
-                                cfg.steer_gain)
+                                cfg.steer_gain, obs.arena)
         self._watch_deadlock(wanted, wheels, movers, obs, now)
         return Decision(wheels[0], wheels[1], mine.target, claim, aim)
 

@@ -37,6 +37,7 @@ TURNS = (0.0, -0.4, 0.4, -0.8, 0.8, -1.3, 1.3, -2.0, 2.0)  # rad off the wanted 
 SPEEDS = (1.0, 0.6, 0.3)
 REFLEX_STEPS = 8  # samplings of reflex followed ahead: how long Table 1 may keep the wheels
 CONTACT = ROBOT_DIAMETER + 1.0  # cm between centres a reflex move must not close inside
+WALL_CONTACT = 0.5  # cm between the body and a wall a reflex move must not close inside
 _OFFSETS = tuple(SENSOR_HALF_BEAM * (k / 2 - 1) for k in range(5))  # the five rays of a beam, rad
 
 
@@ -45,11 +46,13 @@ def _moved(q: Vec, v: Vec, t: float) -> Vec:
 
 
 Mover = tuple[Vec, Vec, float]  # position (cm), velocity (cm/s), gap to keep to it (cm between centres)
+Arena = tuple[float, float] | None  # width, height (cm) when the robot is told them
 
 
-def robot_bits(pose: tuple[float, float, float], robots: Sequence[Vec]) -> int:
-    """The sensor bits the robots at `robots` alone would set (five rays per sensor, from
-    the rim out to the sensors' reach, as the robot's sensors are modelled)."""
+def robot_bits(pose: tuple[float, float, float], robots: Sequence[Vec], arena: Arena = None) -> int:
+    """The sensor bits the robots at `robots` alone (and the arena's walls, if given) would
+    set (five rays per sensor, from the rim out to the sensors' reach, as the robot's
+    sensors are modelled)."""
     x, y, th = pose
     bits = 0
     near = [q for q in robots if math.dist((x, y), q) < 2 * ROBOT_RADIUS + SENSOR_RANGE]
@@ -57,6 +60,11 @@ def robot_bits(pose: tuple[float, float, float], robots: Sequence[Vec]) -> int:
         for off in _OFFSETS:
             dx, dy = math.cos(th + angle + off), math.sin(th + angle + off)
             ox, oy = x + ROBOT_RADIUS * dx, y + ROBOT_RADIUS * dy
+            if arena is not None:
+                ex, ey = ox + SENSOR_RANGE * dx, oy + SENSOR_RANGE * dy
+                if ex < 0 or ex > arena[0] or ey < 0 or ey > arena[1]:
+                    bits |= bit
+                    break
             for qx, qy in near:
                 along = min(SENSOR_RANGE, max(0.0, (qx - ox) * dx + (qy - oy) * dy))
                 if math.hypot(qx - ox - along * dx, qy - oy - along * dy) < ROBOT_RADIUS:
@@ -67,15 +75,23 @@ def robot_bits(pose: tuple[float, float, float], robots: Sequence[Vec]) -> int:
     return bits
 
 
+def wall_gap(p: Vec, arena: Arena) -> float:
+    """cm from the centre at `p` to the nearest wall, less the body's radius (inf: no arena)."""
+    if arena is None:
+        return math.inf
+    return min(p[0], p[1], arena[0] - p[0], arena[1] - p[1]) - ROBOT_RADIUS
+
+
 def reflex_safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
-                dt: float = SAMPLE_TIME) -> bool:
-    """Whether, after one sampling of `wheels`, the reflex the other robots would set off
-    (Table 1 overrides our command while a sensor fires: its slow backward has no rear
-    sensor) keeps clear of contact with every robot while it lasts."""
+                dt: float = SAMPLE_TIME, arena: Arena = None) -> bool:
+    """Whether, after one sampling of `wheels`, the reflex the other robots (and walls)
+    would set off (Table 1 overrides our command while a sensor fires: its slow backward
+    has no rear sensor) keeps clear of contact with every robot, and with the arena's
+    walls when it is given, while it lasts."""
     x, y, th = laws.drive(*pose, wheels[0], wheels[1], dt)
     for k in range(1, REFLEX_STEPS + 1):
         now = [_moved(q, v, k * dt) for q, v, _ in movers]
-        action = laws.reflex(robot_bits((x, y, th), now))
+        action = laws.reflex(robot_bits((x, y, th), now, arena))
         if action is None:
             return True
         x1, y1, th = laws.drive(x, y, th, action[0], action[1], dt)
@@ -84,15 +100,18 @@ def reflex_safe(pose: tuple[float, float, float], wheels: tuple[float, float], m
             d1 = math.dist((x1, y1), q1)
             if d1 < CONTACT and d1 < math.dist((x, y), q0) - 1e-9:
                 return False
+        w1 = wall_gap((x1, y1), arena)
+        if w1 < WALL_CONTACT and w1 < wall_gap((x, y), arena) - 1e-9:
+            return False
         x, y = x1, y1
     return True
 
 
 def safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
-         dt: float = SAMPLE_TIME) -> bool:
+         dt: float = SAMPLE_TIME, arena: Arena = None) -> bool:
     """Whether holding `wheels` keeps the barrier with every mover, and the reflex it may
-    set off keeps clear of them."""
-    return _barrier(pose, wheels, movers, dt) and reflex_safe(pose, wheels, movers, dt)
+    set off keeps clear of them and of the walls."""
+    return _barrier(pose, wheels, movers, dt) and reflex_safe(pose, wheels, movers, dt, arena)
 
 
 def _barrier(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
@@ -129,13 +148,16 @@ def candidates(theta: float, heading: float, v_max: float, gain: float) -> list[
 
 
 def filter_command(pose: tuple[float, float, float], wanted: tuple[float, float], heading: float,
-                   movers: Sequence[Mover], v_max: float, gain: float) -> tuple[float, float]:
-    """The wanted wheels if safe, else the nearest safe alternative, else stop."""
+                   movers: Sequence[Mover], v_max: float, gain: float,
+                   arena: Arena = None) -> tuple[float, float]:
+    """The wanted wheels if safe, else the nearest safe alternative, else stop. With
+    nobody near, the wanted wheels: the walls matter to it only for a reflex that robots
+    set off (a wall's own reflex backs away from it)."""
     reach = HORIZON_STEPS[-1] * SAMPLE_TIME
     near = [m for m in movers if math.dist(pose[:2], m[0]) < m[2] + (v_max + laws.norm(m[1])) * reach + 1.0]
-    if not near or safe(pose, wanted, near):
+    if not near or safe(pose, wanted, near, arena=arena):
         return wanted
     for c in candidates(pose[2], heading, v_max, gain):
-        if safe(pose, c, near):
+        if safe(pose, c, near, arena=arena):
             return c
     return 0.0, 0.0

@@ -10,7 +10,7 @@ import pytest
 from agents import laws
 from agents.const import SAMPLE_TIME, V_MAX
 from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free
-from agents.safety import CONTACT, filter_command, robot_bits, safe
+from agents.safety import CONTACT, WALL_CONTACT, filter_command, reflex_safe, robot_bits, safe, wall_gap
 
 GAP = 12.5
 
@@ -150,3 +150,52 @@ def test_the_filter_does_not_drive_into_a_reflex_that_backs_us_into_a_robot():
             x, y = x1, y1
     assert checked > 1000
 
+
+
+def test_robot_bits_see_the_arena_walls_when_told_them():
+    assert robot_bits((8.0, 50.0, math.pi), [], (100.0, 100.0)) == 0b010  # facing the wall 4.5 cm off
+    assert robot_bits((5.0, 50.0, math.pi), [], (100.0, 100.0)) == 0b111  # 1.5 cm off: the side beams too
+    assert robot_bits((5.0, 50.0, math.pi), []) == 0  # not told the arena: robots only
+    assert robot_bits((50.0, 50.0, 0.0), [], (100.0, 100.0)) == 0
+
+
+def test_the_reflex_check_knows_a_wall_behind():
+    """Front sensor on a robot coming at us, a wall 0.7 cm behind: Table 1 backs us into
+    the wall (it has no rear sensor). Told the arena, the check says so."""
+    pose, movers = (4.2, 50.0, 0.0), [((15.2, 50.0), (-2.0, 0.0), 9.0)]
+    assert robot_bits(pose, [movers[0][0]]) == 0b010
+    assert reflex_safe(pose, (0.0, 0.0), movers)
+    assert not reflex_safe(pose, (0.0, 0.0), movers, arena=(100.0, 100.0))
+
+
+def test_the_filter_does_not_drive_into_a_reflex_that_backs_us_into_a_wall():
+    """Property over random crowds coming at a robot that has its back to a wall:
+    whatever the filter returns, the reflex it sets off (robots and walls firing the
+    sensors), followed while it lasts, never closes on the wall inside WALL_CONTACT.
+    The filter not told the arena does, in 2 of these 738 configurations."""
+    rng = np.random.default_rng(7)
+    arena = (100.0, 100.0)
+    checked = 0
+    for _ in range(3000):
+        pose = (float(rng.uniform(3.6, 6.0)), 50.0, float(rng.uniform(-0.8, 0.8)))
+        movers = []
+        for _ in range(int(rng.integers(1, 4))):
+            a, r, s = rng.uniform(-math.pi / 2, math.pi / 2), rng.uniform(8.0, 14.0), rng.uniform(0, 0.3 * V_MAX)
+            q, v = (pose[0] + r * math.cos(a), 50 + r * math.sin(a)), (-s * math.cos(a), -s * math.sin(a))
+            movers.append((q, v, 9.0))
+        if robot_bits(pose, [m[0] for m in movers], arena):
+            continue  # the reflex has the wheels this sampling whatever we ask
+        heading = float(rng.uniform(-math.pi, math.pi))
+        out = filter_command(pose, laws.steer(pose[2], heading, V_MAX, 4.0), heading, movers, V_MAX, 4.0, arena)
+        checked += 1
+        x, y, th = laws.drive(*pose, out[0], out[1], SAMPLE_TIME)
+        for k in range(1, 9):
+            now = [(q[0] + v[0] * k * SAMPLE_TIME, q[1] + v[1] * k * SAMPLE_TIME) for q, v, _ in movers]
+            action = laws.reflex(robot_bits((x, y, th), now, arena))
+            if action is None:
+                break
+            x1, y1, th = laws.drive(x, y, th, action[0], action[1], SAMPLE_TIME)
+            w1 = wall_gap((x1, y1), arena)
+            assert w1 >= WALL_CONTACT or w1 >= wall_gap((x, y), arena), (pose, movers, heading, out, k)
+            x, y = x1, y1
+    assert checked > 500
