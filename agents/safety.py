@@ -109,8 +109,13 @@ def reflex_safe(pose: tuple[float, float, float], wheels: tuple[float, float], m
 
 def safe(pose: tuple[float, float, float], wheels: tuple[float, float], movers: Sequence[Mover],
          dt: float = SAMPLE_TIME, arena: Arena = None) -> bool:
-    """Whether holding `wheels` keeps the barrier with every mover, and the reflex it may
-    set off keeps clear of them and of the walls."""
+    """Whether holding `wheels` keeps the barrier with every mover, does not close on a
+    wall inside WALL_CONTACT (the slow reverse among the candidates has no rear sensor
+    either), and the reflex it may set off keeps clear of them and of the walls."""
+    if arena is not None:
+        w1 = wall_gap(laws.drive(*pose, wheels[0], wheels[1], dt)[:2], arena)
+        if w1 < WALL_CONTACT and w1 < wall_gap(pose[:2], arena) - 1e-9:
+            return False
     return _barrier(pose, wheels, movers, dt) and reflex_safe(pose, wheels, movers, dt, arena)
 
 

@@ -199,3 +199,16 @@ def test_the_filter_does_not_drive_into_a_reflex_that_backs_us_into_a_wall():
             assert w1 >= WALL_CONTACT or w1 >= wall_gap((x, y), arena), (pose, movers, heading, out, k)
             x, y = x1, y1
     assert checked > 500
+
+
+def test_the_filter_does_not_back_into_a_wall_to_keep_clear_of_a_robot():
+    """A robot 0.3 cm off the bottom wall, facing away from it, another coming at it:
+    told the arena, the filter does not take its slow reverse into the wall."""
+    arena, pose = (100.0, 100.0), (50.0, 3.8, math.pi / 2)
+    movers = [((50.0, 17.8), (0.0, -5.0), 12.5)]
+    heading = math.pi / 2
+    wanted = laws.steer(pose[2], heading, V_MAX, 4.0)
+    blind = filter_command(pose, wanted, heading, movers, V_MAX, 4.0)
+    told = filter_command(pose, wanted, heading, movers, V_MAX, 4.0, arena)
+    assert wall_gap(laws.drive(*pose, *blind, SAMPLE_TIME)[:2], arena) < wall_gap(pose[:2], arena)
+    assert wall_gap(laws.drive(*pose, *told, SAMPLE_TIME)[:2], arena) >= wall_gap(pose[:2], arena) - 1e-9
