@@ -87,9 +87,12 @@ def run(cfg: CompareConfig) -> str:
 def render_saved(trials: list[Path], out: Path) -> int:
     """`swarm compare --from`: the table of earlier runs' trials, merged."""
     results, names, controllers = load_trials(trials)
-    seeds = sorted({s["seed"] for runs in results.values() for s in runs})
+    per_row = {tuple(sorted(s["seed"] for s in runs)) for runs in results.values()}
+    seeds = ", ".join(map(str, sorted({s for row in per_row for s in row})))
+    if len(per_row) > 1:  # merged runs of different seeds: say so, not "every seed for every row"
+        seeds = f"{seeds} (not every row ran every seed: the success column counts each row's trials)"
     command = "swarm compare " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["compare"] else "swarm compare --from"
-    body = render(results, names, controllers, ", ".join(map(str, seeds)), command)
+    body = render(results, names, controllers, seeds, command)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(body)
     print(body)

@@ -104,7 +104,7 @@ def render(results: Results, names: list[str], controllers: tuple[str, ...], see
         "# Results: controllers compared", "",
         "Produced by", "", f"    {command}", "",
         "in-process lockstep trials (the same agent and world code as the Zenoh runs),",
-        f"seeds {seeds} for each scenario and controller. Times are simulated seconds until",
+        f"seeds {seeds}, for each scenario and controller. Times are simulated seconds until",
         "every robot's centre has been inside a target area.", "",
         "- *bound*: the obstacle-aware lower bound (world/bound.py): the slowest robot's shortest",
         "  collision-free path into its nearest target area at v_max; *straight*: the same ignoring",
