@@ -1,6 +1,7 @@
 """A sweep's results as statistics, pure: cells with intervals, the comparisons
 between cells that differ in one varied key, Holm's correction over them, and the
-summary.md text. swarm/experiment.py writes the files.
+summary.md text. swarm/experiment.py writes the files. With two keys or more, main
+effects too: a level against the reference over all the other keys' cells, by seed.
 
 Comparisons: within a scenario, each level of each varied key against that key's
 first level (the sweep file's reference), at every combination of the other keys.
@@ -16,6 +17,8 @@ import zlib
 from collections import defaultdict
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from swarm import stats
 from swarm.sweep import Sweep, Trial, Value, cell_stats, expand, trial_time
@@ -114,6 +117,81 @@ def comparisons(sw: Sweep, found: list[Cell]) -> list[Comparison]:
     return [Comparison(*r, p_time_holm=a, p_success_holm=b) for r, a, b in zip(raw, pt, ps, strict=True)]
 
 
+@dataclass(frozen=True)
+class MainEffect:
+    """A level of one key against its reference, over every combination of the other keys.
+
+    Each seed gives one figure per level: the median of its times over those cells (the
+    same start in each), so the seeds stay the independent units and the comparison is
+    a paired one of seeds, as `stats.compare` does for two cells."""
+
+    scenario: str
+    key: str
+    ref: Value
+    level: Value
+    cells: int  # combinations of the other keys where both levels ran
+    diff: stats.Difference
+    p_time_holm: float
+    success_ref: float  # over every trial of those cells
+    success_level: float
+
+    @property
+    def time_significant(self) -> bool:
+        return self.p_time_holm <= ALPHA
+
+
+def main_effects(sw: Sweep, found: list[Cell]) -> list[MainEffect]:
+    """Each key's levels against its first, pooled over the other keys (two keys or more)."""
+    index = {(c.scenario, c.params): c for c in found}
+    keys = [k for k, _ in sw.vary]
+    levels = dict(sw.vary)
+    raw: list[tuple[str, str, Value, Value, int, stats.Difference, float, float]] = []
+    for sc in dict.fromkeys(c.scenario for c in found):
+        for key in keys if len(keys) > 1 else []:
+            others = [k for k in keys if k != key]
+            ref, *rest = levels[key]
+            for v in rest:
+                pairs = []
+                for combo in itertools.product(*(levels[k] for k in others)):
+                    d = dict(zip(others, combo, strict=True))
+                    a = index.get((sc, tuple((k, (d | {key: ref})[k]) for k in keys)))
+                    b = index.get((sc, tuple((k, (d | {key: v})[k]) for k in keys)))
+                    if a is not None and b is not None:
+                        pairs.append((a, b))
+                seeds = sorted(set.intersection(*(set(a.times) & set(b.times) for a, b in pairs))) if pairs else []
+                if len(pairs) < 2 or len(seeds) < 2:
+                    continue
+                per = [{s: float(np.median([p[side].times[s] for p in pairs])) for s in seeds} for side in (0, 1)]
+                diff = stats.compare(per[0], per[1], _seed(f"{sc}|{key}={ref}~{v}"))
+                ok = [float(np.mean([not math.isinf(p[side].times[s]) for p in pairs for s in seeds]))
+                      for side in (0, 1)]
+                raw.append((sc, key, ref, v, len(pairs), diff, ok[0], ok[1]))
+    holm = stats.holm([r[5].p_time for r in raw])
+    return [MainEffect(sc, key, ref, v, n, d, h, a, b)
+            for (sc, key, ref, v, n, d, a, b), h in zip(raw, holm, strict=True)]
+
+
+def main_effects_md(effects: list[MainEffect]) -> list[str]:
+    if not effects:
+        return []
+    sig = sum(e.time_significant for e in effects)
+    lines = ["", "## Main effects", "",
+             f"{len(effects)} main effects: each level of a key against its first level over every combination "
+             "of the other keys where both ran. Per seed, the median of its times over those cells at each "
+             "level; delta = the median over seeds of level minus reference, bootstrap 95 % CI resampling "
+             "seeds; p: paired permutation test (swaps within a seed), Holm-corrected over these "
+             f"{len(effects)}. Success: the share of all those trials that reached, for each level. "
+             f"**{sig}** significant at 5 % after correction (marked *).", "",
+             "| scenario | key | reference -> level | cells x seeds | delta median s [95 % CI] | p (Holm) "
+             "| success reference -> level |", "|---|---|---|---|---|---|---|"]
+    for e in effects:
+        d, st = e.diff, ("*" if e.time_significant else "")
+        lines.append(f"| {e.scenario} | {e.key} | {e.ref} -> {e.level} | {e.cells} x {d.n_a} | {fmt(d.median)} "
+                     f"{_interval(d.low, d.high)}{st} | {_p(d.p_time)} ({_p(e.p_time_holm)}){st} | "
+                     f"{e.success_ref:.2f} -> {e.success_level:.2f} |")
+    return lines
+
+
 def fmt(x: float, digits: int = 1) -> str:
     if math.isnan(x):
         return "-"
@@ -154,7 +232,8 @@ def compare_row(c: Comparison) -> list[Any]:
             f"{c.p_success_holm:.4g}"]
 
 
-def summary_md(sw: Sweep, found: list[Cell], comps: list[Comparison], total: int) -> str:
+def summary_md(sw: Sweep, found: list[Cell], comps: list[Comparison], total: int,
+               effects: list[MainEffect] | None = None) -> str:
     keys = [k for k, _ in sw.vary]
     n = sum(c.n for c in found)
     lines = [f"# {sw.name}", "",
@@ -185,4 +264,5 @@ def summary_md(sw: Sweep, found: list[Cell], comps: list[Comparison], total: int
                          f"{'yes' if d.paired else 'no'} | {fmt(d.median)} {_interval(d.low, d.high)}{st} | "
                          f"{_p(d.p_time)} ({_p(cp.p_time_holm)}){st} | {d.success:+.2f}{ss} | "
                          f"{_p(d.p_success)} ({_p(cp.p_success_holm)}){ss} |")
+    lines += main_effects_md(effects or [])
     return "\n".join(lines) + "\n"

@@ -191,7 +191,8 @@ def report(sw: Sweep, out: Path, rows: dict[str, dict[str, Any]]) -> list[analys
         w = csv.writer(fh)
         w.writerow(analysis.COMPARE_HEAD)
         w.writerows(analysis.compare_row(c) for c in comps)
-    (out / "summary.md").write_text(analysis.summary_md(sw, found, comps, len(trials)))
+    effects = analysis.main_effects(sw, found)
+    (out / "summary.md").write_text(analysis.summary_md(sw, found, comps, len(trials), effects))
     expplot.plots(sw, out, ordered)
     return found
 

@@ -59,7 +59,7 @@ def _rows(sw, slow_level: str, never_level: str) -> dict[str, dict]:
     for t in expand(sw):
         p = dict(t.params)
         time = base[t.seed] + rng.normal(0, 1.5) + (12.0 if p["topology"] == slow_level else 0.0)
-        never = p["topology"] == never_level and p["sharing.loss"] == 0.5
+        never = p["topology"] == never_level and p.get("sharing.loss", 0.5) == 0.5
         rows[t.ident] = {"trial": t.ident, "cell": t.cell, "scenario_file": t.scenario.stem, "seed": t.seed,
                          **p, "all_reached": not never, "time_to_all_reached_s": time, "wall_time_s": 1.0,
                          "collisions.robot_robot": 0}
@@ -133,3 +133,27 @@ sharing.loss = [0.0, 0.5]
     assert "pilot: 4 trials run" in out and "0% never all reached" in out and "estimated wall time here: " in out
     assert "to detect a 8 s shift in median time with power 0.8" in out and "over the sweep's 1 comparisons" in out
     assert not (tmp_path / "trials").exists()  # a plan runs nothing of the sweep's own
+
+
+def test_main_effects_pool_the_other_keys_by_seed_and_find_only_the_planted_one(tmp_path):
+    sw = _sweep(tmp_path)
+    cells = report(sw, tmp_path, _rows(sw, slow_level="radius-30", never_level="no such level"))
+    effects = {(e.key, e.level): e for e in analysis.main_effects(sw, cells)}
+    assert set(effects) == {("topology", "radius-30"), ("topology", "none"), ("sharing.loss", 0.5)}
+    slow = effects["topology", "radius-30"]
+    assert slow.cells == 2 and slow.diff.paired and slow.diff.n_a == 40
+    assert slow.time_significant and slow.diff.low < 12.0 < slow.diff.high
+    # A key that changes nothing (loss here; none acts as global) is never significant
+    assert not effects["sharing.loss", 0.5].time_significant and effects["sharing.loss", 0.5].cells == 3
+    assert not effects["topology", "none"].time_significant
+    assert effects["topology", "none"].success_ref == effects["topology", "none"].success_level == 1.0
+    md = (tmp_path / "summary.md").read_text()
+    assert "## Main effects" in md and "| paper-1-one-target | topology | global -> radius-30 | 2 x 40 |" in md
+    assert "**1** significant at 5 % after correction" in md.split("## Main effects")[1]
+
+
+def test_a_single_key_sweep_has_no_main_effects(tmp_path):
+    sw = _sweep(tmp_path, SWEEP.replace("sharing.loss = [0.0, 0.5]", ""))
+    cells = report(sw, tmp_path, _rows(sw, slow_level="radius-30", never_level="none"))
+    assert analysis.main_effects(sw, cells) == []
+    assert "## Main effects" not in (tmp_path / "summary.md").read_text()
