@@ -105,18 +105,7 @@ class PaperController:
             return STOP
         tgt, d = found
         centre = (tgt.x, tgt.y)
-        # A stored position's fitness is re-evaluated against where the target is now,
-        # so memories age correctly when the target moves.
-        pb = self.pbest.get(tgt.target)
-        if pb is None or d < laws.distance(pb, centre):
-            pb = self.pbest[tgt.target] = p
-        claim = None
-        known = obs.gbest.get(tgt.target)
-        if known is None or laws.distance(pb, centre) < laws.distance((known.x, known.y), centre):
-            claim = GBest(tgt.target, obs.robot, laws.distance(pb, centre), pb[0], pb[1], obs.stamp)
-            gb = pb
-        else:
-            gb = (known.x, known.y)
+        pb, gb, claim = self.best(tgt.target, p, d, centre, obs.gbest.get(tgt.target), obs.robot, obs.stamp)
         if d <= tgt.radius - ROBOT_RADIUS - cfg.park_margin:
             self.velocity = (0.0, 0.0)
             left, right = settle(obs, centre, cfg)
@@ -124,6 +113,19 @@ class PaperController:
         # Eq. (4): the target's bearing
         return Plan(p, pb, gb, d, laws.bearing(p, centre), tgt.target, claim, [(r.x, r.y) for r in obs.others],
                     pose.theta, obs.stamp)
+
+    def best(self, target: int, p: Vec, d: float, centre: Vec, known: GBest | None, robot: int,
+             stamp: float) -> tuple[Vec, Vec, GBest | None]:
+        """pBest updated with `p` (`d` from the target's centre), gBest, and the claim to make
+        when pBest beats what is known."""
+        # A stored position's fitness is re-evaluated against where the target is now,
+        # so memories age correctly when the target moves.
+        pb = self.pbest.get(target)
+        if pb is None or d < laws.distance(pb, centre):
+            pb = self.pbest[target] = p
+        if known is None or laws.distance(pb, centre) < laws.distance((known.x, known.y), centre):
+            return pb, pb, GBest(target, robot, laws.distance(pb, centre), pb[0], pb[1], stamp)
+        return pb, (known.x, known.y), None
 
     def blocked(self, plan: Plan, direction: float) -> bool:
         # Walls and obstacles from memory; robots from their known positions.

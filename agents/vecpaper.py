@@ -25,7 +25,6 @@ from itertools import chain
 
 import numpy as np
 
-from agents import laws
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, WHEEL_BASE
 from agents.controllers import ROBOT_LOOKAHEAD, Decision, Observation, PaperController, Plan
 from agents.laws import Vec
@@ -166,19 +165,8 @@ class PaperBatch:
                 strict=True)):
             if ins:
                 continue
-            ctrl, tid = self.ctrls[r], tg[j].target
-            centre = (cxk, cyk)
-            p = (me.x, me.y)
-            pb = ctrl.pbest.get(tid)
-            if pb is None or dk < laws.distance(pb, centre):
-                pb = ctrl.pbest[tid] = p
-            known = gbests[k].get(tid)
-            claim = None
-            if known is None or laws.distance(pb, centre) < laws.distance((known.x, known.y), centre):
-                claim = GBest(tid, me.robot, laws.distance(pb, centre), pb[0], pb[1], stamp)
-                gb = pb
-            else:
-                gb = (known.x, known.y)
+            tid, p = tg[j].target, (me.x, me.y)
+            pb, gb, claim = self.ctrls[r].best(tid, p, dk, (cxk, cyk), gbests[k].get(tid), me.robot, stamp)
             out[k] = Plan(p, pb, gb, dk, bear, tid, claim, robots[k], me.theta, stamp)
             self.planned["arrays"] += 1
         return out
