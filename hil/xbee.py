@@ -184,7 +184,7 @@ class SimXBee:
     def _run(self) -> None:
         while not self._stop.is_set():
             master = self._master
-            fds = [r.fd for r in self.robots.values() if r.fd >= 0] + ([master] if master >= 0 else [])
+            fds = [r.fd for r in list(self.robots.values()) if r.fd >= 0] + ([master] if master >= 0 else [])
             try:
                 ready, _, _ = select.select(fds, [], [], 0.02)
             except (OSError, ValueError):
@@ -198,7 +198,7 @@ class SimXBee:
                     for frame in self._cutter.feed(data):
                         self._from_gateway(frame)
                 else:
-                    robot = next((r for r in self.robots.values() if r.fd == fd), None)
+                    robot = next((r for r in list(self.robots.values()) if r.fd == fd), None)
                     if robot is None:
                         continue  # its pty was closed (unplug, teardown) after select() saw it
                     for frame in robot.cutter.feed(data):
@@ -236,7 +236,7 @@ class SimXBee:
             return
         ok = True
         if dest == BROADCAST:
-            for r in self.robots.values():
+            for r in list(self.robots.values()):  # a snapshot: robots are added from another thread
                 self._deliver(r, rf)
         elif dest in self.robots and self.robots[dest].reachable:
             self._deliver(self.robots[dest], rf)
