@@ -87,10 +87,33 @@ def plan(sw: Sweep, out: Path | None, pilot: int, detect: float, power: float, a
                   f"to detect a {detect:g} s shift in median time with power {power:g} (Mann-Whitney, simulated "
                   f"from the pilot's spread): {_n(n_one)} seeds per cell at alpha {alpha:g}; {_n(n_all)} at "
                   f"alpha {alpha:g}/{m} (Holm's first step over the sweep's {m} comparisons)",
+                  *_main_effect_lines(sw, resid, detect, alpha, power),
                   f"this sweep has {len(sw.seeds)} seeds per cell"]
     else:
         lines.append("too few pilot trials per cell for the spread: raise --pilot")
     return "\n".join(lines)
+
+
+def main_effects(sw: Sweep) -> int:
+    """How many main effects summary.md will test (each key's levels against its first,
+    per scenario, when two keys or more vary): their own Holm family."""
+    return len(sw.scenarios) * sum(len(v) - 1 for _, v in sw.vary) if len(sw.vary) > 1 else 0
+
+
+def _main_effect_lines(sw: Sweep, resid: list[float], detect: float, alpha: float, power: float) -> list[str]:
+    m = main_effects(sw)
+    if not m:
+        return []
+    cells = math.prod(len(v) for _, v in sw.vary)
+    lines = []
+    for key, levels in sw.vary:
+        pool = cells // len(levels)
+        n_one = stats.seeds_needed(resid, detect, alpha, power, seed=1, pool=pool)
+        n_all = stats.seeds_needed(resid, detect, alpha / m, power, seed=1, pool=pool)
+        lines.append(f"main effect of {key} (each seed's median over the {pool} cells of a level): "
+                     f"{_n(n_one)} seeds at alpha {alpha:g}; {_n(n_all)} at alpha {alpha:g}/{m} "
+                     f"(Holm's first step over the sweep's {m} main effects)")
+    return lines
 
 
 def clock(s: float) -> str:

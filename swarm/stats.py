@@ -128,19 +128,23 @@ def holm(ps: Sequence[float]) -> list[float]:
 
 def seeds_needed(residuals: Sequence[float], shift: float, alpha: float, power: float, seed: int,
                  candidates: Sequence[int] = (5, 10, 15, 20, 30, 40, 50, 75, 100, 150, 200, 300, 500),
-                 reps: int = 400) -> int | None:
+                 reps: int = 400, pool: int = 1) -> int | None:
     """Smallest seeds per cell at which a two-sided Mann-Whitney test at `alpha` finds a
     shift of `shift` s in time with probability >= `power`, simulated by drawing both
     cells from the pilot's within-cell spread (`residuals`, failures as +inf) and
-    adding the shift to one. None if even the largest candidate falls short."""
+    adding the shift to one. None if even the largest candidate falls short.
+
+    `pool` > 1 plans a main effect: each seed's value is the median of `pool` cells
+    (swarm/analysis.py main_effects), drawn independently; the test stays unpaired, so
+    the figure is an upper bound where seeds correlate across cells."""
     r = np.asarray(residuals, dtype=float)
     r = r[np.isfinite(r)]
     if len(r) < 2:
         return None
     rng = np.random.default_rng(seed)
     for n in candidates:
-        a = rng.choice(r, size=(reps, n))
-        b = rng.choice(r, size=(reps, n)) + shift
+        a = np.median(rng.choice(r, size=(reps, n, pool)), axis=2)
+        b = np.median(rng.choice(r, size=(reps, n, pool)), axis=2) + shift
         p = stats.mannwhitneyu(a, b, axis=1, alternative="two-sided").pvalue
         if np.mean(p <= alpha) >= power:
             return n

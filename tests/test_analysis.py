@@ -103,6 +103,17 @@ def test_pilot_covers_every_level(tmp_path):
                                                       for t in picked)
 
 
+def test_plan_counts_the_main_effects_as_their_own_family(tmp_path):
+    from swarm import plan
+
+    sw = _sweep(tmp_path)  # topology (3 levels) x loss (2 levels)
+    assert plan.comparisons(sw) == 2 * 2 + 1 * 3 and plan.main_effects(sw) == 2 + 1
+    lines = plan._main_effect_lines(sw, list(np.random.default_rng(1).normal(0, 8, 100)), 5.0, 0.05, 0.8)
+    assert [ln.split(" (")[0] for ln in lines] == ["main effect of topology", "main effect of sharing.loss"]
+    assert "median over the 2 cells of a level" in lines[0] and "over the 3 cells" in lines[1]
+    assert all("alpha 0.05/3" in ln for ln in lines)
+
+
 def test_plan_prints_trials_time_and_seeds_needed(tmp_path):
     import subprocess
 
@@ -132,6 +143,7 @@ sharing.loss = [0.0, 0.5]
     assert "60 trials = 1 scenario(s) x 2 sharing.loss x 30 seeds" in out
     assert "pilot: 4 trials run" in out and "0% never all reached" in out and "estimated wall time here: " in out
     assert "to detect a 8 s shift in median time with power 0.8" in out and "over the sweep's 1 comparisons" in out
+    assert "main effect" not in out  # one key varies: no main effects to plan
     assert not (tmp_path / "trials").exists()  # a plan runs nothing of the sweep's own
 
 

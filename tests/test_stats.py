@@ -103,3 +103,12 @@ def test_seeds_needed_shrinks_with_the_effect():
     # two-sample t: n = 2 (1.96 + 0.84)^2 (sd / shift)^2 = 16 at shift = sd; Mann-Whitney needs ~5 % more
     assert 10 <= big <= 30
     assert stats.seeds_needed(resid, 0.0, 0.05, 0.8, seed=1) is None
+
+
+def test_a_main_effect_pooled_over_cells_needs_fewer_seeds_than_one_cell():
+    # skewed like trial times: the median of 9 cells per seed is much tighter than one cell
+    resid = list(np.random.default_rng(2).gamma(2.0, 6.0, 300) - 10.0)
+    one = stats.seeds_needed(resid, 5.0, 0.05, 0.8, seed=1)
+    pooled = stats.seeds_needed(resid, 5.0, 0.05, 0.8, seed=1, pool=9)
+    assert one is not None and pooled is not None and pooled < one
+    assert stats.seeds_needed(resid, 0.0, 0.05, 0.8, seed=1, pool=9) is None
