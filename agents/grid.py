@@ -36,3 +36,17 @@ def near_pairs(xy: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
     i, j = i[keep], j[keep]
     srt = np.lexsort((j, i))
     return i[srt], j[srt]
+
+
+BRUTE_MAX = 200  # points up to which testing every pair at once costs less than the cell list's calls
+
+
+def close_pairs(xy: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """`near_pairs`' answer, the same pairs in the same order; for few points from every
+    pair at once (one n x n pass, fewer numpy calls than the cell list's nine lookups)."""
+    if len(xy) > BRUTE_MAX:
+        return near_pairs(xy, reach)
+    x, y = xy[:, 0], xy[:, 1]
+    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2  # near_pairs' sum, to the bit
+    i, j = np.nonzero(np.triu(d2 < reach * reach, 1))  # row-major: sorted by (i, j)
+    return i, j

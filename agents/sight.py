@@ -11,12 +11,13 @@ hosted in a process (in-process runs, `swarm agent --ids`) reads the same ones.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 
 from agents import const
 from agents.claims import ClaimRules, PoseHistory
-from agents.grid import near_pairs
+from agents.grid import close_pairs
 from agents.messages import Frame, Pose
 
 
@@ -28,7 +29,7 @@ class FrameView:
         poses = frame.poses
         n = len(poses)
         self.ids = np.fromiter((p.robot for p in poses), np.int64, n)
-        self.xy = np.array([(p.x, p.y) for p in poses], dtype=float).reshape(n, 2)
+        self.xy = np.fromiter((v for p in poses for v in (p.x, p.y)), float, 2 * n).reshape(n, 2)
         self.row = {p.robot: i for i, p in enumerate(poses)}
         # Only fresh poses count: an ageing pose is no robot an agent can see.
         self.fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
@@ -50,26 +51,24 @@ class FrameView:
         near = self._near.get(radius)
         if near is None:
             near = self._near[radius] = self._neighbours(radius)
-        return tuple(poses[i] for i in near[me])
+        return tuple(map(poses.__getitem__, near[me]))
 
     def _neighbours(self, radius: float) -> list[list[int]]:
         """Per row, the other fresh rows nearer than `radius`, ascending: one cell-list
         query (agents.grid) for the whole frame instead of a scan per agent."""
         n = len(self.frame.poses)
-        out: list[list[int]] = [[] for _ in range(n)]
         if n < 2:
-            return out
-        i, j = near_pairs(self.xy, radius)
+            return [[] for _ in range(n)]
+        i, j = close_pairs(self.xy, radius)
         me, other = np.concatenate([i, j]), np.concatenate([j, i])
         fresh = np.zeros(n, dtype=bool)
         fresh[self.fresh] = True
         seen = fresh[other]
         me, other = me[seen], other[seen]
         order = np.lexsort((other, me))
-        me, other = me[order].tolist(), other[order].tolist()
-        for a, b in zip(me, other, strict=True):
-            out[a].append(b)
-        return out
+        bounds = np.searchsorted(me[order], np.arange(n + 1)).tolist()  # each row's run of the sorted pairs
+        rows = other[order].tolist()
+        return [rows[a:b] for a, b in pairwise(bounds)]
 
 
 class SharedSight:

@@ -14,11 +14,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agents import const, laws
+from agents import const
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
-from agents.grid import near_pairs
+from agents.grid import (
+    close_pairs,
+    near_pairs,  # noqa: F401 (tests reach the cell list here)
+)
 from agents.messages import Pose, Target
-from world import bound
+from world import bound, drive
 from world.layout import MovingTarget, start_positions
 from world.scenario import Scenario
 
@@ -102,7 +105,7 @@ class Arena:
             hit |= _segment_hits_rect(ox, oy, dx, dy, SENSOR_RANGE, x0, y0, x1, y1)
         if n > GRID_ABOVE:
             # Only bodies whose centre can be within a ray's reach: 2 radii + range.
-            i, j = near_pairs(self.state[:, :2], 2 * ROBOT_RADIUS + SENSOR_RANGE + 1e-6)
+            i, j = close_pairs(self.state[:, :2], 2 * ROBOT_RADIUS + SENSOR_RANGE + 1e-6)
             me, other = np.concatenate([i, j]), np.concatenate([j, i])
             px = x[other][:, None, None] - ox[me]
             py = y[other][:, None, None] - oy[me]
@@ -127,24 +130,13 @@ class Arena:
         """Advance H. `commands` maps robot to wheel speeds; a robot without one stops."""
         dt = self.sc.step
         prev = self.state[:, :2].copy()
-        moved = []
         if self.bodies is not None:  # they take their commands themselves (over the radio)
             self.state, reflexed = self.bodies.drive(self.state.copy(), self.sensors, dt)
             self.reflex_steps += reflexed
-        rows = zip(self.state.tolist(), self.sensors.tolist(), strict=True) if self.bodies is None else ()
-        # Rows as Python floats: the same values, without a numpy scalar per robot.
-        for i, ((x, y, th), bits) in enumerate(rows):
-            # Like the firmware: no fresh command, motors off, reflex included, so a robot
-            # whose host is gone stays put; with one, the reflex overrides it.
-            wheels = commands.get(i)
-            if wheels is None:
-                wheels = (0.0, 0.0)
-            elif (reflex := laws.reflex(bits)) is not None:
-                wheels = reflex
-                self.reflex_steps[i] += 1
-            moved.append(laws.drive(x, y, th, wheels[0], wheels[1], dt))
-        if moved:
-            self.state[:] = moved
+        else:
+            left, right, ran = drive.wheels(self.n, commands, self.sensors)
+            self.reflex_steps += ran
+            self.state[:] = drive.drive(self.state, left, right, dt)
         self._collide()
         self.path_length += np.hypot(*(self.state[:, :2] - prev).T)
         self.t = round(self.t + dt, 9)
@@ -185,7 +177,7 @@ class Arena:
         if self.n < 2:
             return
         if self.n > GRID_ABOVE:
-            ci, cj = near_pairs(s[:, :2], ROBOT_DIAMETER + 1e-6)  # the test below is the exact one
+            ci, cj = close_pairs(s[:, :2], ROBOT_DIAMETER + 1e-6)  # the test below is the exact one
             dist = np.hypot(s[ci, 0] - s[cj, 0], s[ci, 1] - s[cj, 1])
             d = {(int(i), int(j)): float(v) for i, j, v in zip(ci, cj, dist, strict=True)}
         else:

@@ -1,0 +1,56 @@
+"""The array forms of per-robot laws give the scalar answers to the bit: every body's
+drive and reflex at once (world/drive.py), every close pair at once (agents/grid.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents import grid, laws
+from world import drive
+
+
+def _states(rng: np.random.Generator, n: int) -> np.ndarray:
+    return np.stack([rng.uniform(0, 600, n), rng.uniform(0, 450, n), rng.uniform(-np.pi, np.pi, n)], axis=1)
+
+
+def test_every_body_drives_as_laws_drive_to_the_bit():
+    rng = np.random.default_rng(13)
+    n = 5000
+    state = _states(rng, n)
+    left, right = rng.uniform(-9.4, 9.4, n), rng.uniform(-9.4, 9.4, n)
+    right[::7] = left[::7]  # straight on: the other branch of laws.drive
+    left[::11] = right[::11] = 0.0
+    right[::13] = left[::13] + 1e-12  # a turn below laws.drive's threshold
+    got = drive.drive(state, left, right, 0.04)
+    want = [laws.drive(x, y, th, lw, rw, 0.04) for (x, y, th), lw, rw in
+            zip(state.tolist(), left.tolist(), right.tolist(), strict=True)]
+    assert np.array_equal(got, np.array(want))
+
+
+def test_wheels_are_the_command_or_the_reflex_as_the_firmware_runs_them():
+    rng = np.random.default_rng(14)
+    n = 400
+    sensors = rng.integers(0, 8, n)
+    commands = {i: (float(a), float(b)) for i, (a, b) in enumerate(rng.uniform(-9, 9, (n, 2))) if i % 5}
+    left, right, ran = drive.wheels(n, commands, sensors)
+    for i in range(n):
+        cmd, reflex = commands.get(i), laws.reflex(int(sensors[i]))
+        want = (0.0, 0.0) if cmd is None else reflex if reflex is not None else cmd
+        assert (left[i], right[i], bool(ran[i])) == (*want, cmd is not None and reflex is not None), i
+    assert ran.any() and not ran.all()
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 6, 100, 200, 201, 1000])
+def test_close_pairs_are_the_cell_lists_pairs(monkeypatch, n):
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(0, 10 * max(1.0, np.sqrt(n)), (n, 2))
+    xy[: n // 4] = np.round(xy[: n // 4] / 7.0) * 7.0  # points exactly a reach apart: the strict <
+    want = grid.near_pairs(xy, 7.0) if n else (np.zeros(0, int), np.zeros(0, int))
+    got = grid.close_pairs(xy, 7.0)
+    monkeypatch.setattr(grid, "BRUTE_MAX", 10**9)
+    brute = grid.close_pairs(xy, 7.0)
+    for a in (got, brute):
+        assert np.array_equal(a[0], want[0]) and np.array_equal(a[1], want[1])
+    if n >= 100:
+        assert len(want[0]) > 0
