@@ -111,8 +111,11 @@ class PaperBatch:
             raise ValueError("a batch is of paper controllers with one config")
         self.ctrls = ctrls
         self.cfg = ctrls[0].cfg
-        self.buf = np.zeros((len(ctrls), 4 * DRAWS))  # each row: the next values of one generator
-        self.at = np.full(len(ctrls), 4 * DRAWS)  # next unread column per row (at the end: refill)
+        # Each row: values of one generator not yet used, buf[r, at[r]:end[r]]. Refilled
+        # 4 * DRAWS at a time, room for a step's every draw (1 + cfg.resample) ahead.
+        self.buf = np.zeros((len(ctrls), 4 * DRAWS + 4 * (self.cfg.resample + 1)))
+        self.at = np.zeros(len(ctrls), dtype=np.int64)
+        self.end = np.zeros(len(ctrls), dtype=np.int64)
         self.finished = {"arrays": 0, "alone": 0}  # decisions past the draws, by which end
         self.planned = {"arrays": 0, "alone": 0}  # plans by plan_many, or by each controller's plan
 
@@ -171,19 +174,27 @@ class PaperBatch:
             self.planned["arrays"] += 1
         return out
 
-    def _draw(self, rows: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
-              vel: np.ndarray) -> np.ndarray:
-        """Eq. (6) with each row's next four rand(*) values (laws.pso_velocity)."""
-        width = 4 * DRAWS
-        for r in rows[self.at[rows] >= width].tolist():
-            self.buf[r] = self.ctrls[r].rng.random(width)  # what DRAWS calls of random(4) give
-            self.at[r] = 0
-        rnd = self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4)]
-        self.at[rows] += 4
+    def _peek(self, rows: np.ndarray, k: int) -> np.ndarray:
+        """The next k rand(*) draws (4 values each) of each row, (len(rows), k, 4), not yet
+        taken (`at` moves when they are): what k more calls of random(4) would give, since
+        a generator's values come out the same however many are asked for at once."""
+        for r in rows[self.end[rows] - self.at[rows] < 4 * k].tolist():
+            left = self.buf[r, self.at[r]:self.end[r]].copy()
+            self.buf[r, :len(left)] = left
+            self.at[r], self.end[r] = 0, len(left)
+            while self.end[r] - self.at[r] < 4 * k:
+                self.buf[r, self.end[r]:self.end[r] + 4 * DRAWS] = self.ctrls[r].rng.random(4 * DRAWS)
+                self.end[r] += 4 * DRAWS
+        return self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4 * k)].reshape(len(rows), k, 4)
+
+    def _velocity(self, rnd: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
+                  vel: np.ndarray) -> np.ndarray:
+        """Eq. (6) (laws.pso_velocity) for rows of rand(*) values rnd (..., 4) and the rows'
+        p, pBest, gBest and velocity (..., 2), broadcast over what lies between."""
         w, c1, c2 = self.cfg.w, self.cfg.c1, self.cfg.c2
-        x = w * vel[:, 0] + c1 * rnd[:, 0] * (pb[:, 0] - p[:, 0]) + c2 * rnd[:, 2] * (gb[:, 0] - p[:, 0])
-        y = w * vel[:, 1] + c1 * rnd[:, 1] * (pb[:, 1] - p[:, 1]) + c2 * rnd[:, 3] * (gb[:, 1] - p[:, 1])
-        return np.stack([x, y], axis=1)
+        x = w * vel[..., 0] + c1 * rnd[..., 0] * (pb[..., 0] - p[..., 0]) + c2 * rnd[..., 2] * (gb[..., 0] - p[..., 0])
+        y = w * vel[..., 1] + c1 * rnd[..., 1] * (pb[..., 1] - p[..., 1]) + c2 * rnd[..., 3] * (gb[..., 1] - p[..., 1])
+        return np.stack([x, y], axis=-1)
 
     @staticmethod
     def _direction(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -198,15 +209,11 @@ class PaperBatch:
         theta = column([pl.theta for pl in plans])
         ways = Corridors(p, plans, [c.memory for c in ctrls], cfg.lookahead)
         # PaperController.step: draw, and again while the way is blocked (cfg.resample times)
-        v = self._draw(rows, p, pb, gb, vel)
+        v = self._velocity(self._peek(rows, 1)[:, 0], p, pb, gb, vel)
+        self.at[rows] += 4
         heading = self._direction(v, theta)
-        live = np.arange(m)
-        for _ in range(cfg.resample):
-            live = live[ways.blocked(live, heading[live])]
-            if not live.size:
-                break
-            v[live] = self._draw(rows[live], p[live], pb[live], gb[live], vel[live])
-            heading[live] = self._direction(v[live], theta[live])
+        if cfg.resample:
+            self._redraw(rows, ways, p, pb, gb, vel, theta, v, heading)
         out: list[Decision | None] = [None] * m
         # A drift or a sensed obstacle ahead: the scalar end (few robots, near walls and obstacles)
         alone = [k for k, c in enumerate(ctrls) if c.drift.active or (
@@ -220,6 +227,26 @@ class PaperBatch:
             self._finish(q, plans, ctrls, ways, v, heading, out)
         assert all(d is not None for d in out)
         return out  # type: ignore[return-value]
+
+    def _redraw(self, rows: np.ndarray, ways: Corridors, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
+                vel: np.ndarray, theta: np.ndarray, v: np.ndarray, heading: np.ndarray) -> None:
+        """The draws again of the agents whose way is blocked, in one pass: each one's next
+        cfg.resample draws at once, the first whose way is free taken (the last one, not
+        tested, when none is), as many values used up as the loop of draws would."""
+        live = np.flatnonzero(ways.blocked(np.arange(len(rows)), heading))
+        if not live.size:
+            return
+        tries = self.cfg.resample
+        rnd = self._peek(rows[live], tries)  # (live, tries, 4)
+        vs = self._velocity(rnd, p[live, None], pb[live, None], gb[live, None], vel[live, None])
+        hs = self._direction(vs.reshape(-1, 2), np.repeat(theta[live], tries)).reshape(len(live), tries)
+        chosen = np.full(len(live), tries - 1)
+        if tries > 1:
+            free = ~ways.blocked(np.repeat(live, tries - 1), hs[:, :-1].ravel()).reshape(len(live), tries - 1)
+            chosen = np.where(free.any(axis=1), free.argmax(axis=1), tries - 1)
+        pick = np.arange(len(live))
+        v[live], heading[live] = vs[pick, chosen], hs[pick, chosen]
+        self.at[rows[live]] += 4 * (chosen + 1)
 
     def _finish(self, q: np.ndarray, plans: list[Plan], ctrls: list[PaperController], ways: Corridors,
                 v: np.ndarray, heading: np.ndarray, out: list[Decision | None]) -> None:
