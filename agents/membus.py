@@ -181,10 +181,14 @@ class MemoryBus:
             self.puts += 1
             if self.tap is not None:
                 self.tap(item.key, item.payload, self.now)
-            dead, key, payload, now = self.dead, item.key, item.payload, self.now
+            dead, key, payload, now, queue = self.dead, item.key, item.payload, self.now, self.queue
             for n, h in self._hearers(key):
                 if id(n) not in dead and (outs := h(key, payload, now)):
-                    self._apply(n, outs)  # most handlers put nothing (a report, a command taken)
+                    # Most handlers put nothing (a report, a command taken) or one command
+                    if len(outs) == 1 and type(outs[0]) is Put:
+                        queue.append((n, outs[0]))
+                    else:
+                        self._apply(n, outs)
         else:
             for n, watches in self._watch:
                 if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):
