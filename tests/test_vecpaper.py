@@ -123,3 +123,51 @@ def test_a_group_drops_a_replayed_and_a_broken_frame_as_each_agent_alone(monkeyp
     dropped = together[1][0][1]
     assert all(f["replayed_frames"] == 1 for f, _ in together[1])
     assert dropped["swarm/frame"] == 2 * sc.robots, dropped  # the host's one count: each agent's replay and bad frame
+
+
+@pytest.mark.parametrize("resample", [0, 1, 3, 10, 40])
+def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
+    """PaperBatch's one-pass redraw (`_redraw`, `_peek`) against the scalar loop of
+    PaperController.step on the same plans: robots crowded round every agent, so many
+    draw again, some all `resample` times; over steps, so the values ahead run past a
+    refill. Commands, velocities and every generator's next value the same."""
+    import math
+
+    import msgspec
+
+    from agents.config import ControllerConfig
+    from agents.controllers import PaperController, Plan
+    from agents.registry import make_controller
+    from agents.vecpaper import PaperBatch
+
+    cfg = msgspec.structs.replace(ControllerConfig(), resample=resample)
+    n = 40
+    batch = PaperBatch([make_controller(cfg, 7, i) for i in range(n)])  # type: ignore[list-item]
+    alone: list[PaperController] = [make_controller(cfg, 7, i) for i in range(n)]  # type: ignore[misc]
+    rng = np.random.default_rng(resample)
+    redrawn = 0
+    for step in range(30):
+        plans = []
+        for _ in range(n):
+            p = (float(rng.uniform(50, 250)), float(rng.uniform(50, 250)))
+            near = rng.uniform(-20, 20, (int(rng.integers(0, 9)), 2)).tolist()
+            robots = [(p[0] + dx, p[1] + dy) for dx, dy in near]
+            plans.append(Plan(p, (p[0] + 30.0, p[1] + 5.0), (p[0] + 60.0, p[1] - 20.0), 80.0,
+                              float(rng.uniform(-math.pi, math.pi)), 0, None, robots,
+                              float(rng.uniform(-math.pi, math.pi)), step * 0.04))
+        want = []
+        for c, pl in zip(alone, plans, strict=True):  # PaperController.step after its plan
+            v = c._draw(pl.p, pl.pb, pl.gb)
+            for k in range(c.cfg.resample):
+                if not c.blocked(pl, c._direction(v, pl.theta)):
+                    break
+                redrawn += k == 0
+                v = c._draw(pl.p, pl.pb, pl.gb)
+            want.append(c.finish(pl, v, c._direction(v, pl.theta)))
+        assert batch.step(list(range(n)), list(plans)) == want, step
+        assert [c.velocity for c in batch.ctrls] == [c.velocity for c in alone]
+    assert redrawn > (50 if resample else -1), redrawn
+    # What each generator gives next is the same: the batch took as many values as the loop
+    for r, (b, c) in enumerate(zip(batch.ctrls, alone, strict=True)):
+        left = batch.buf[r, batch.at[r]:batch.end[r]].tolist()
+        assert [*left, *b.rng.random(8).tolist()][:8] == c.rng.random(8).tolist()
