@@ -20,7 +20,7 @@ numpy's cos and sin. tests/test_vecpaper.py runs the five paper scenarios both w
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from itertools import chain
 
 import numpy as np
@@ -31,7 +31,7 @@ from agents.laws import Vec
 from agents.messages import GBest, Pose, Target
 from agents.steering import HEADING_STEP, ObstacleMemory
 
-DRAWS = 16  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
+DRAWS = 64  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
 TWO_PI = 2 * math.pi
 # free_heading's tries in its order: +1, -1, +2, -2, ... steps, up to half a turn
 _TURNS = int(math.pi / HEADING_STEP + 1e-9)
@@ -59,10 +59,14 @@ def wrap(a: np.ndarray) -> np.ndarray:
 class Points:
     """Per agent, a run of points its corridor test looks at (robots or obstacle points)."""
 
-    def __init__(self, runs: list[list[tuple[float, float]]], half: np.ndarray, length: float) -> None:
+    def __init__(self, runs: Sequence[Sequence[tuple[float, ...]]], half: np.ndarray, length: float,
+                 width: int = 2) -> None:
+        """`runs`: per agent its points, tuples of `width` numbers of which the first two are x, y."""
         self.count = np.fromiter(map(len, runs), np.int64, len(runs))
         self.start = np.cumsum(self.count) - self.count
-        self.xy = pairs([q for run in runs for q in run])
+        total = int(self.count.sum())
+        flat = chain.from_iterable(chain.from_iterable(runs))
+        self.xy = np.fromiter(flat, float, width * total).reshape(total, width)[:, :2]
         self.half = np.repeat(half, self.count)  # cm, half-width of the strip per point
         self.length = length  # cm ahead
 
@@ -92,8 +96,7 @@ class Corridors:
         self.p = p
         self.robots = Points([pl.robots for pl in plans], np.full(len(plans), ROBOT_DIAMETER + 1.0),
                              ROBOT_LOOKAHEAD)
-        self.memory = Points([[(x, y) for x, y, _ in m.points] for m in memories],
-                             np.array([m.width for m in memories]), lookahead)
+        self.memory = Points([m.points for m in memories], np.array([m.width for m in memories]), lookahead, 3)
 
     def blocked(self, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
         # numpy's cos and sin: the same bits as math's on this machine (tests/test_vecpaper.py);
@@ -112,8 +115,8 @@ class PaperBatch:
         self.ctrls = ctrls
         self.cfg = ctrls[0].cfg
         # Each row: values of one generator not yet used, buf[r, at[r]:end[r]]. Refilled
-        # 4 * DRAWS at a time, room for a step's every draw (1 + cfg.resample) ahead.
-        self.buf = np.zeros((len(ctrls), 4 * DRAWS + 4 * (self.cfg.resample + 1)))
+        # 4 * DRAWS at a time; room for what is left plus a step's every draw (1 + cfg.resample).
+        self.buf = np.zeros((len(ctrls), 4 * DRAWS + 8 * (self.cfg.resample + 1)))
         self.at = np.zeros(len(ctrls), dtype=np.int64)
         self.end = np.zeros(len(ctrls), dtype=np.int64)
         self.finished = {"arrays": 0, "alone": 0}  # decisions past the draws, by which end
@@ -178,13 +181,17 @@ class PaperBatch:
         """The next k rand(*) draws (4 values each) of each row, (len(rows), k, 4), not yet
         taken (`at` moves when they are): what k more calls of random(4) would give, since
         a generator's values come out the same however many are asked for at once."""
-        for r in rows[self.end[rows] - self.at[rows] < 4 * k].tolist():
-            left = self.buf[r, self.at[r]:self.end[r]].copy()
-            self.buf[r, :len(left)] = left
-            self.at[r], self.end[r] = 0, len(left)
-            while self.end[r] - self.at[r] < 4 * k:
-                self.buf[r, self.end[r]:self.end[r] + 4 * DRAWS] = self.ctrls[r].rng.random(4 * DRAWS)
-                self.end[r] += 4 * DRAWS
+        short = rows[self.end[rows] - self.at[rows] < 4 * k]
+        if short.size:  # their unread values moved to the front, then refilled
+            width = self.buf.shape[1]
+            cols = np.minimum(self.at[short][:, None] + np.arange(width), width - 1)
+            self.buf[short] = self.buf[short[:, None], cols]
+            self.end[short] -= self.at[short]
+            self.at[short] = 0
+            for r, end in zip(short.tolist(), self.end[short].tolist(), strict=True):
+                more = -(-(4 * k - end) // (4 * DRAWS)) * 4 * DRAWS  # whole refills
+                self.buf[r, end:end + more] = self.ctrls[r].rng.random(more)
+                self.end[r] = end + more
         return self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4 * k)].reshape(len(rows), k, 4)
 
     def _velocity(self, rnd: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
@@ -220,7 +227,9 @@ class PaperBatch:
             c.memory.points and c.memory.blocked(plans[k].p, float(heading[k]), cfg.lookahead))]
         for k in alone:
             out[k] = ctrls[k].finish(plans[k], (float(v[k, 0]), float(v[k, 1])), float(heading[k]))
-        q = np.setdiff1d(np.arange(m), np.array(alone, dtype=np.int64))
+        rest = np.ones(m, dtype=bool)
+        rest[alone] = False
+        q = np.flatnonzero(rest)  # the others, ascending
         self.finished["alone"] += len(alone)
         self.finished["arrays"] += int(q.size)
         if q.size:

@@ -125,7 +125,7 @@ def test_a_group_drops_a_replayed_and_a_broken_frame_as_each_agent_alone(monkeyp
     assert dropped["swarm/frame"] == 2 * sc.robots, dropped  # the host's one count: each agent's replay and bad frame
 
 
-@pytest.mark.parametrize("resample", [0, 1, 3, 10, 40])
+@pytest.mark.parametrize("resample", [0, 1, 3, 10, 40, 100])
 def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
     """PaperBatch's one-pass redraw (`_redraw`, `_peek`) against the scalar loop of
     PaperController.step on the same plans: robots crowded round every agent, so many
