@@ -127,12 +127,17 @@ class Edge:
         ready = self.batch.take(frame)
         if ready.late:
             return None
+        self.count_batch(ready, frame, ready.delay_sum(self.counts.delay_sum, self.robot))
+        return ready
+
+    def count_batch(self, ready: Ready, frame: Frame, delay_sum: float) -> None:
+        """What `deliver_batch` counts for a batch it hands over whole, the delay sum it
+        ends on given (`Ready.delay_sums` folds a host's edges at once)."""
         self.seq = frame.seq
         n = len(ready.claims) - len(ready.own.get(self.robot, ()))
         self.counts.heard += n
         self.counts.delivered += n
-        self.counts.delay_sum = ready.delay_sum(self.counts.delay_sum, self.robot)
-        return ready
+        self.counts.delay_sum = delay_sum
 
     def deliver(self, frame: Frame) -> list[GBest]:
         """Claims the agent gets before it handles `frame`, in a fixed order."""
@@ -168,6 +173,7 @@ class Edge:
 
 
 FOLD_IN_PYTHON = 32  # claims in a frame up to which Ready.delay_sum adds in a Python loop
+FOLD_CELLS = 1 << 20  # (edge, claim) sums Ready.delay_sums holds at once: 8 MB
 
 
 def claim_order(c: GBest) -> tuple[float, float, int, int]:
@@ -209,6 +215,24 @@ class Ready:
             return out
         d = np.delete(self.delays, mine) if mine else self.delays
         return float(np.add.accumulate(np.concatenate(([start], d)))[-1]) if d.size else start
+
+    def delay_sums(self, starts: list[float], robots: list[int]) -> list[float]:
+        """`delay_sum(starts[i], robots[i])` for many edges at once: one sequential fold per
+        row (add.accumulate along it), an edge's own claims adding 0.0 (which changes no
+        sum), so each is the same to the bit; in blocks of rows, to bound the memory."""
+        k = len(self.claims)
+        if k <= FOLD_IN_PYTHON or len(starts) < 2:
+            return [self.delay_sum(a, r) for a, r in zip(starts, robots, strict=True)]
+        claimers = np.fromiter((c.robot for c in self.claims), np.int64, k)
+        out: list[float] = []
+        block = max(1, FOLD_CELLS // (k + 1))
+        for a in range(0, len(starts), block):
+            mine = np.array(robots[a:a + block])[:, None] == claimers[None, :]
+            fold = np.empty((len(mine), k + 1))
+            fold[:, 0] = starts[a:a + block]
+            fold[:, 1:] = np.where(mine, 0.0, self.delays[None, :])
+            out += np.add.accumulate(fold, axis=1)[:, -1].tolist()
+        return out
 
     def valid(self, key: object, check: Callable[[GBest], bool]) -> bool:
         """Whether `check` passes every claim (once per key: the verdicts are the process's)."""

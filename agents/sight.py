@@ -34,6 +34,7 @@ class FrameView:
         # Only fresh poses count: an ageing pose is no robot an agent can see.
         self.fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
         self._near: dict[float, list[list[int]]] = {}  # radius -> per row, the fresh rows nearer than it
+        self._xy: list[tuple[float, float]] | None = None  # per row (x, y), once asked for
 
     def pose(self, robot: int) -> Pose | None:
         i = self.row.get(robot)
@@ -52,6 +53,18 @@ class FrameView:
         if near is None:
             near = self._near[radius] = self._neighbours(radius)
         return tuple(map(poses.__getitem__, near[me]))
+
+    def others_xy(self, robot: int, radius: float) -> list[tuple[float, float]]:
+        """`others`' positions, (x, y) each, in the same order, without their Pose objects."""
+        me = self.row.get(robot)
+        if me is None or not math.isfinite(radius):
+            return [(q.x, q.y) for q in self.others(robot, radius)]
+        near = self._near.get(radius)
+        if near is None:
+            near = self._near[radius] = self._neighbours(radius)
+        if self._xy is None:
+            self._xy = [(p.x, p.y) for p in self.frame.poses]
+        return list(map(self._xy.__getitem__, near[me]))
 
     def _neighbours(self, radius: float) -> list[list[int]]:
         """Per row, the other fresh rows nearer than `radius`, ascending: one cell-list

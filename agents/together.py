@@ -79,6 +79,10 @@ class StepGroup:
         waiting: list[tuple[AgentNode, Frame]] = []
         plain: list[tuple[int, AgentNode, Pose]] = []  # (place in rows, agent, its pose): planned as arrays
         taken = self._check_all(key, payload)
+        sums: list[float] = []  # each member's delay sum after this frame's claims, folded at once
+        if taken is not None and taken[1].claims:
+            sums = taken[1].delay_sums([m.edge.counts.delay_sum for m in self.members],
+                                       [m.robot for m in self.members])
         for r, m in enumerate(self.members):
             if taken is None:
                 mine = m.accept(key, payload)  # the agent's own frame check
@@ -89,7 +93,7 @@ class StepGroup:
                 got: Observation | Outbox | Pose = m.core.observe(frame)
             else:
                 frame, ready = taken
-                self._accept(m, frame, ready)
+                self._accept(m, frame, ready, sums[r] if sums else 0.0)
                 got = self._observe(m, frame) or m.core.observe(frame)
             if isinstance(got, Outbox):
                 outs[id(m)] = m.answer(got)
@@ -110,8 +114,9 @@ class StepGroup:
                     obss: list[Observation | Plan], frame: Frame) -> None:
         """The plans of the agents whose plan reads only poses, targets and gBest, together
         (PaperBatch.plan_many); those inside their target area settle from an observation."""
-        robots = [[(q.x, q.y) for q in self.sight.view.others(m.robot, m.core.sees)]  # type: ignore[union-attr]
-                  for _, m, _ in plain]
+        view = self.sight.view
+        assert view is not None  # the members saw the frame
+        robots = [view.others_xy(m.robot, m.core.sees) for _, m, _ in plain]
         got = self.batch.plan_many([rows[k] for k, _, _ in plain], [me for _, _, me in plain], robots,
                                    frame.targets, [m.core.gbest for _, m, _ in plain], frame.stamp)
         for (k, m, me), pl in zip(plain, got, strict=True):
@@ -137,16 +142,15 @@ class StepGroup:
         self.centres = {t.target: (t.x, t.y) for t in frame.targets}  # read only, by every member
         return frame, ready
 
-    def _accept(self, m: AgentNode, frame: Frame, ready: Ready) -> None:
+    def _accept(self, m: AgentNode, frame: Frame, ready: Ready, delay_sum: float) -> None:
         """What `AgentNode.accept` does after its checks, in the same order among the members
         (one's claims are taken after the one before it observed: the history they check
-        against is shared)."""
+        against is shared); `Edge.deliver_batch`'s counting with its delay sum given."""
         m.last = self.now
         if not ready.claims:  # nothing to count or take
             m.edge.seq = frame.seq
             return
-        got = m.edge.deliver_batch(frame)
-        assert got is ready
+        m.edge.count_batch(ready, frame, delay_sum)  # _check_all saw the batch whole and on time
         if not m.core.on_batch(ready):
             for claim in ready.others(m.robot):
                 m._take(claim)

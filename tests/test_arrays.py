@@ -54,3 +54,47 @@ def test_close_pairs_are_the_cell_lists_pairs(monkeypatch, n):
         assert np.array_equal(a[0], want[0]) and np.array_equal(a[1], want[1])
     if n >= 100:
         assert len(want[0]) > 0
+
+
+@pytest.mark.parametrize("n", [6, 150, 300])
+def test_others_xy_are_the_others_positions_in_their_order(n):
+    """FrameView.others_xy (the batch's robots in sight) against `others`, stale poses,
+    robots out of id order and one the frame lacks included."""
+    from agents import const
+    from agents.controllers import PaperController
+    from agents.messages import Frame, Pose, Target
+    from agents.sight import FrameView
+
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(0, 10 * np.sqrt(n), (n, 2))
+    ages = rng.choice([0.0, const.POSE_STALE_AFTER + 0.05], n, p=[0.8, 0.2])
+    poses = tuple(Pose(int(i), float(xy[i, 0]), float(xy[i, 1]), 0.0, 5.0 - float(ages[i]))
+                  for i in rng.permutation(n))
+    view = FrameView(Frame(1, 5.0, poses, (Target(0, 5.0, 5.0, 10.0),)))
+    seen = 0
+    for robot in range(n + 1):
+        for radius in (PaperController.SIGHT, np.inf):
+            want = [(p.x, p.y) for p in view.others(robot, radius)]
+            assert view.others_xy(robot, radius) == want
+            seen += len(want)
+    assert seen > n
+
+
+@pytest.mark.parametrize("k", [3, 40, 300])
+def test_a_hosts_delay_sums_at_once_are_each_edges_fold(monkeypatch, k):
+    """Ready.delay_sums (a host's edges folded together) against Ready.delay_sum edge by
+    edge, to the bit: edges with claims of their own, sums far from zero, blocks of rows."""
+    from agents import sharing
+    from agents.messages import Frame, GBest
+
+    rng = np.random.default_rng(k)
+    frame = Frame(50, 2.0, (), ())
+    claims = sorted((GBest(0, int(rng.integers(0, 60)), 1.0, 0.0, 0.0, float(s), int(s / 0.04))
+                     for s in rng.uniform(0.0, 1.96, k)), key=sharing.claim_order)
+    ready = sharing.Ready(frame, claims)
+    robots = list(range(80))
+    starts = [float(v) for v in rng.uniform(0, 1e4, len(robots))]
+    want = [ready.delay_sum(a, r) for a, r in zip(starts, robots, strict=True)]
+    monkeypatch.setattr(sharing, "FOLD_CELLS", 7 * (k + 1))  # blocks of 7 edges
+    assert ready.delay_sums(starts, robots) == want
+    assert len(set(want)) > 1 and any(r in ready.own for r in robots)
