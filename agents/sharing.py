@@ -173,7 +173,7 @@ class Edge:
 
 
 FOLD_IN_PYTHON = 32  # claims in a frame up to which Ready.delay_sum adds in a Python loop
-FOLD_CELLS = 1 << 20  # (edge, claim) sums Ready.delay_sums holds at once: 8 MB
+FOLD_CELLS = 1 << 18  # (edge, claim) sums Ready.delay_sums holds at once: 2 MB (a few such arrays live)
 
 
 def claim_order(c: GBest) -> tuple[float, float, int, int]:
