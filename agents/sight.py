@@ -11,12 +11,13 @@ hosted in a process (in-process runs, `swarm agent --ids`) reads the same ones.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 
 from agents import const
 from agents.claims import ClaimRules, PoseHistory
-from agents.grid import near_pairs
+from agents.grid import close_pairs
 from agents.messages import Frame, Pose
 
 
@@ -28,11 +29,12 @@ class FrameView:
         poses = frame.poses
         n = len(poses)
         self.ids = np.fromiter((p.robot for p in poses), np.int64, n)
-        self.xy = np.array([(p.x, p.y) for p in poses], dtype=float).reshape(n, 2)
+        self.xy = np.fromiter((v for p in poses for v in (p.x, p.y)), float, 2 * n).reshape(n, 2)
         self.row = {p.robot: i for i, p in enumerate(poses)}
         # Only fresh poses count: an ageing pose is no robot an agent can see.
         self.fresh = [i for i, p in enumerate(poses) if frame.stamp - p.stamp <= const.POSE_STALE_AFTER]
         self._near: dict[float, list[list[int]]] = {}  # radius -> per row, the fresh rows nearer than it
+        self._xy: list[tuple[float, float]] | None = None  # per row (x, y), once asked for
 
     def pose(self, robot: int) -> Pose | None:
         i = self.row.get(robot)
@@ -50,26 +52,36 @@ class FrameView:
         near = self._near.get(radius)
         if near is None:
             near = self._near[radius] = self._neighbours(radius)
-        return tuple(poses[i] for i in near[me])
+        return tuple(map(poses.__getitem__, near[me]))
+
+    def others_xy(self, robot: int, radius: float) -> list[tuple[float, float]]:
+        """`others`' positions, (x, y) each, in the same order, without their Pose objects."""
+        me = self.row.get(robot)
+        if me is None or not math.isfinite(radius):
+            return [(q.x, q.y) for q in self.others(robot, radius)]
+        near = self._near.get(radius)
+        if near is None:
+            near = self._near[radius] = self._neighbours(radius)
+        if self._xy is None:
+            self._xy = [(p.x, p.y) for p in self.frame.poses]
+        return list(map(self._xy.__getitem__, near[me]))
 
     def _neighbours(self, radius: float) -> list[list[int]]:
         """Per row, the other fresh rows nearer than `radius`, ascending: one cell-list
         query (agents.grid) for the whole frame instead of a scan per agent."""
         n = len(self.frame.poses)
-        out: list[list[int]] = [[] for _ in range(n)]
         if n < 2:
-            return out
-        i, j = near_pairs(self.xy, radius)
+            return [[] for _ in range(n)]
+        i, j = close_pairs(self.xy, radius)
         me, other = np.concatenate([i, j]), np.concatenate([j, i])
         fresh = np.zeros(n, dtype=bool)
         fresh[self.fresh] = True
         seen = fresh[other]
         me, other = me[seen], other[seen]
         order = np.lexsort((other, me))
-        me, other = me[order].tolist(), other[order].tolist()
-        for a, b in zip(me, other, strict=True):
-            out[a].append(b)
-        return out
+        bounds = np.searchsorted(me[order], np.arange(n + 1)).tolist()  # each row's run of the sorted pairs
+        rows = other[order].tolist()
+        return [rows[a:b] for a, b in pairwise(bounds)]
 
 
 class SharedSight:

@@ -20,7 +20,7 @@ numpy's cos and sin. tests/test_vecpaper.py runs the five paper scenarios both w
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from itertools import chain
 
 import numpy as np
@@ -31,7 +31,7 @@ from agents.laws import Vec
 from agents.messages import GBest, Pose, Target
 from agents.steering import HEADING_STEP, ObstacleMemory
 
-DRAWS = 16  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
+DRAWS = 64  # rand(*) draws (4 numbers each) read from a generator at once: the same stream
 TWO_PI = 2 * math.pi
 # free_heading's tries in its order: +1, -1, +2, -2, ... steps, up to half a turn
 _TURNS = int(math.pi / HEADING_STEP + 1e-9)
@@ -59,10 +59,14 @@ def wrap(a: np.ndarray) -> np.ndarray:
 class Points:
     """Per agent, a run of points its corridor test looks at (robots or obstacle points)."""
 
-    def __init__(self, runs: list[list[tuple[float, float]]], half: np.ndarray, length: float) -> None:
+    def __init__(self, runs: Sequence[Sequence[tuple[float, ...]]], half: np.ndarray, length: float,
+                 width: int = 2) -> None:
+        """`runs`: per agent its points, tuples of `width` numbers of which the first two are x, y."""
         self.count = np.fromiter(map(len, runs), np.int64, len(runs))
         self.start = np.cumsum(self.count) - self.count
-        self.xy = pairs([q for run in runs for q in run])
+        total = int(self.count.sum())
+        flat = chain.from_iterable(chain.from_iterable(runs))
+        self.xy = np.fromiter(flat, float, width * total).reshape(total, width)[:, :2]
         self.half = np.repeat(half, self.count)  # cm, half-width of the strip per point
         self.length = length  # cm ahead
 
@@ -92,8 +96,7 @@ class Corridors:
         self.p = p
         self.robots = Points([pl.robots for pl in plans], np.full(len(plans), ROBOT_DIAMETER + 1.0),
                              ROBOT_LOOKAHEAD)
-        self.memory = Points([[(x, y) for x, y, _ in m.points] for m in memories],
-                             np.array([m.width for m in memories]), lookahead)
+        self.memory = Points([m.points for m in memories], np.array([m.width for m in memories]), lookahead, 3)
 
     def blocked(self, q: np.ndarray, direction: np.ndarray) -> np.ndarray:
         # numpy's cos and sin: the same bits as math's on this machine (tests/test_vecpaper.py);
@@ -111,8 +114,11 @@ class PaperBatch:
             raise ValueError("a batch is of paper controllers with one config")
         self.ctrls = ctrls
         self.cfg = ctrls[0].cfg
-        self.buf = np.zeros((len(ctrls), 4 * DRAWS))  # each row: the next values of one generator
-        self.at = np.full(len(ctrls), 4 * DRAWS)  # next unread column per row (at the end: refill)
+        # Each row: values of one generator not yet used, buf[r, at[r]:end[r]]. Refilled
+        # 4 * DRAWS at a time; room for what is left plus a step's every draw (1 + cfg.resample).
+        self.buf = np.zeros((len(ctrls), 4 * DRAWS + 8 * (self.cfg.resample + 1)))
+        self.at = np.zeros(len(ctrls), dtype=np.int64)
+        self.end = np.zeros(len(ctrls), dtype=np.int64)
         self.finished = {"arrays": 0, "alone": 0}  # decisions past the draws, by which end
         self.planned = {"arrays": 0, "alone": 0}  # plans by plan_many, or by each controller's plan
 
@@ -171,19 +177,31 @@ class PaperBatch:
             self.planned["arrays"] += 1
         return out
 
-    def _draw(self, rows: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
-              vel: np.ndarray) -> np.ndarray:
-        """Eq. (6) with each row's next four rand(*) values (laws.pso_velocity)."""
-        width = 4 * DRAWS
-        for r in rows[self.at[rows] >= width].tolist():
-            self.buf[r] = self.ctrls[r].rng.random(width)  # what DRAWS calls of random(4) give
-            self.at[r] = 0
-        rnd = self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4)]
-        self.at[rows] += 4
+    def _peek(self, rows: np.ndarray, k: int) -> np.ndarray:
+        """The next k rand(*) draws (4 values each) of each row, (len(rows), k, 4), not yet
+        taken (`at` moves when they are): what k more calls of random(4) would give, since
+        a generator's values come out the same however many are asked for at once."""
+        short = rows[self.end[rows] - self.at[rows] < 4 * k]
+        if short.size:  # their unread values moved to the front, then refilled
+            width = self.buf.shape[1]
+            cols = np.minimum(self.at[short][:, None] + np.arange(width), width - 1)
+            self.buf[short] = self.buf[short[:, None], cols]
+            self.end[short] -= self.at[short]
+            self.at[short] = 0
+            for r, end in zip(short.tolist(), self.end[short].tolist(), strict=True):
+                more = -(-(4 * k - end) // (4 * DRAWS)) * 4 * DRAWS  # whole refills
+                self.buf[r, end:end + more] = self.ctrls[r].rng.random(more)
+                self.end[r] = end + more
+        return self.buf[rows[:, None], self.at[rows][:, None] + np.arange(4 * k)].reshape(len(rows), k, 4)
+
+    def _velocity(self, rnd: np.ndarray, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
+                  vel: np.ndarray) -> np.ndarray:
+        """Eq. (6) (laws.pso_velocity) for rows of rand(*) values rnd (..., 4) and the rows'
+        p, pBest, gBest and velocity (..., 2), broadcast over what lies between."""
         w, c1, c2 = self.cfg.w, self.cfg.c1, self.cfg.c2
-        x = w * vel[:, 0] + c1 * rnd[:, 0] * (pb[:, 0] - p[:, 0]) + c2 * rnd[:, 2] * (gb[:, 0] - p[:, 0])
-        y = w * vel[:, 1] + c1 * rnd[:, 1] * (pb[:, 1] - p[:, 1]) + c2 * rnd[:, 3] * (gb[:, 1] - p[:, 1])
-        return np.stack([x, y], axis=1)
+        x = w * vel[..., 0] + c1 * rnd[..., 0] * (pb[..., 0] - p[..., 0]) + c2 * rnd[..., 2] * (gb[..., 0] - p[..., 0])
+        y = w * vel[..., 1] + c1 * rnd[..., 1] * (pb[..., 1] - p[..., 1]) + c2 * rnd[..., 3] * (gb[..., 1] - p[..., 1])
+        return np.stack([x, y], axis=-1)
 
     @staticmethod
     def _direction(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -198,28 +216,46 @@ class PaperBatch:
         theta = column([pl.theta for pl in plans])
         ways = Corridors(p, plans, [c.memory for c in ctrls], cfg.lookahead)
         # PaperController.step: draw, and again while the way is blocked (cfg.resample times)
-        v = self._draw(rows, p, pb, gb, vel)
+        v = self._velocity(self._peek(rows, 1)[:, 0], p, pb, gb, vel)
+        self.at[rows] += 4
         heading = self._direction(v, theta)
-        live = np.arange(m)
-        for _ in range(cfg.resample):
-            live = live[ways.blocked(live, heading[live])]
-            if not live.size:
-                break
-            v[live] = self._draw(rows[live], p[live], pb[live], gb[live], vel[live])
-            heading[live] = self._direction(v[live], theta[live])
+        if cfg.resample:
+            self._redraw(rows, ways, p, pb, gb, vel, theta, v, heading)
         out: list[Decision | None] = [None] * m
         # A drift or a sensed obstacle ahead: the scalar end (few robots, near walls and obstacles)
         alone = [k for k, c in enumerate(ctrls) if c.drift.active or (
             c.memory.points and c.memory.blocked(plans[k].p, float(heading[k]), cfg.lookahead))]
         for k in alone:
             out[k] = ctrls[k].finish(plans[k], (float(v[k, 0]), float(v[k, 1])), float(heading[k]))
-        q = np.setdiff1d(np.arange(m), np.array(alone, dtype=np.int64))
+        rest = np.ones(m, dtype=bool)
+        rest[alone] = False
+        q = np.flatnonzero(rest)  # the others, ascending
         self.finished["alone"] += len(alone)
         self.finished["arrays"] += int(q.size)
         if q.size:
             self._finish(q, plans, ctrls, ways, v, heading, out)
         assert all(d is not None for d in out)
         return out  # type: ignore[return-value]
+
+    def _redraw(self, rows: np.ndarray, ways: Corridors, p: np.ndarray, pb: np.ndarray, gb: np.ndarray,
+                vel: np.ndarray, theta: np.ndarray, v: np.ndarray, heading: np.ndarray) -> None:
+        """The draws again of the agents whose way is blocked, in one pass: each one's next
+        cfg.resample draws at once, the first whose way is free taken (the last one, not
+        tested, when none is), as many values used up as the loop of draws would."""
+        live = np.flatnonzero(ways.blocked(np.arange(len(rows)), heading))
+        if not live.size:
+            return
+        tries = self.cfg.resample
+        rnd = self._peek(rows[live], tries)  # (live, tries, 4)
+        vs = self._velocity(rnd, p[live, None], pb[live, None], gb[live, None], vel[live, None])
+        hs = self._direction(vs.reshape(-1, 2), np.repeat(theta[live], tries)).reshape(len(live), tries)
+        chosen = np.full(len(live), tries - 1)
+        if tries > 1:
+            free = ~ways.blocked(np.repeat(live, tries - 1), hs[:, :-1].ravel()).reshape(len(live), tries - 1)
+            chosen = np.where(free.any(axis=1), free.argmax(axis=1), tries - 1)
+        pick = np.arange(len(live))
+        v[live], heading[live] = vs[pick, chosen], hs[pick, chosen]
+        self.at[rows[live]] += 4 * (chosen + 1)
 
     def _finish(self, q: np.ndarray, plans: list[Plan], ctrls: list[PaperController], ways: Corridors,
                 v: np.ndarray, heading: np.ndarray, out: list[Decision | None]) -> None:
