@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import signal
 import subprocess
@@ -90,13 +91,77 @@ def _browser():  # -> selenium webdriver
     return webdriver.Chrome(options=opts, service=Service(CHROMEDRIVER))
 
 
+# In the page, in one go (so of one drawn frame): what it drew and the pixels on a ring 2 cm
+# around each robot's centre, inside its 3.5 cm radius, with what else it drew over the discs.
+RING_JS = """
+const s = window.view.snapshot, v = window.view;
+if (!(s && s.robots.length === 6 && s.seq > 10 && s.counts.alive === 6)) return null;
+const ctx = document.getElementById("arena").getContext("2d");
+ctx.font = "11px system-ui";
+const [x0] = v.toCanvas(0, 0), [x1] = v.toCanvas(1, 0);
+return {seq: s.seq, drawn: v.drawn, n: document.querySelectorAll("#robots li").length,
+  clock: document.getElementById("clock").textContent, rr: s.arena.robot_radius * (x1 - x0),
+  colours: Object.fromEntries(v.drawn.map(r => [r.id, v.colour(r.id)])),
+  crosses: s.gbest.map(g => [...v.toCanvas(g.x, g.y), ctx.measureText("gBest T" + g.target).width]),
+  rings: Object.fromEntries(v.drawn.map(r => [r.id, [...Array(16).keys()].map(k => {
+    const x = r.x + 2 * Math.cos(k * Math.PI / 8), y = r.y + 2 * Math.sin(k * Math.PI / 8);
+    const [cx, cy] = v.toCanvas(x, y);  // pixelAt reads the pixel at the rounded point: its centre
+    return [Math.round(cx) + 0.5, Math.round(cy) + 0.5, v.pixelAt(x, y)];
+  })]))};
+"""
+MARGIN = 1.5  # px beyond a stroke's half width that antialiasing can reach
+
+
+def _to_segment(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+    (px, py), (ax, ay), (bx, by) = p, a, b
+    dx, dy = bx - ax, by - ay
+    t = max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / (dx * dx + dy * dy)))
+    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
+def _in_box(p: tuple[float, float], x0: float, y0: float, x1: float, y1: float) -> bool:
+    return x0 - MARGIN <= p[0] <= x1 + MARGIN and y0 - MARGIN <= p[1] <= y1 + MARGIN
+
+
+def _covered(p: tuple[float, float], robot: dict, got: dict) -> bool:
+    """Whether the page drew something over point p of robot's disc (view.html's draw)."""
+    rr = got["rr"]
+    for r in got["drawn"]:
+        c = (r["cx"], r["cy"])
+        tip = (c[0] + math.cos(r["theta"]) * rr * 1.8, c[1] - math.sin(r["theta"]) * rr * 1.8)
+        if _to_segment(p, c, tip) <= 0.6 + MARGIN:  # its heading line, 1.2 px
+            return True
+        if _in_box(p, c[0] + rr + 2, c[1] - rr - 11, c[0] + rr + 18, c[1] - rr + 3):  # its id
+            return True
+        if r["id"] != robot["id"] and math.hypot(p[0] - c[0], p[1] - c[1]) <= rr + MARGIN:
+            return True
+    for gx, gy, width in got["crosses"]:  # gBest: a 12 px cross, 2 px lines, and its label
+        if min(_to_segment(p, (gx - 6, gy - 6), (gx + 6, gy + 6)),
+               _to_segment(p, (gx + 6, gy - 6), (gx - 6, gy + 6))) <= 1 + MARGIN:
+            return True
+        if _in_box(p, gx + 7, gy + 1, gx + 7 + width, gy + 15):
+            return True
+    return False
+
+
+def _uncovered(robot: dict, got: dict) -> list[list]:
+    return [px for px in got["rings"][str(robot["id"])] if not _covered((px[0], px[1]), robot, got)]
+
+
+def _ours(px: list[int], colour: list[int]) -> bool:
+    """The robot's colour, or up to 15 % darker: a point beside a black line is antialiased."""
+    return all(0.85 * c - 1 <= p <= c for p, c in zip(px[:3], colour, strict=True))
+
+
 def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fleet, tmp_path: Path) -> None:
     scenario = SCENARIOS / "paper-2-one-target-obstacles.toml"
     port, http = free_port(), free_port()
     rec = tmp_path / "run.mcap"
     # Real time, so the run is still going when the browser is up; stopped with Ctrl-C below.
+    # The six agents in one process: the page is what is tested, not the processes.
     fleet.start("run", swarm_cmd("run", str(scenario), "--out", str(tmp_path / "run"), "--port", str(port),
-                                 "--record", str(rec), "--realtime", "--set", "time_limit=120"))
+                                 "--record", str(rec), "--realtime", "--set", "time_limit=120",
+                                 "--per-process", "6"))
     wait_port(port)
     fleet.start("view", swarm_cmd("view", "--connect", f"tcp/127.0.0.1:{port}", "--listen", f"127.0.0.1:{http}",
                                   "--scenario", str(scenario)))
@@ -104,14 +169,7 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
     driver = _browser()
     try:
         driver.get(f"http://127.0.0.1:{http}/")
-        got = wait_for(lambda: driver.execute_script(
-            "const s = window.view.snapshot;"
-            "return s && s.robots.length === 6 && s.seq > 10 && s.counts.alive === 6 ? "
-            "{seq: s.seq, drawn: window.view.drawn, n: document.querySelectorAll('#robots li').length,"
-            " clock: document.getElementById('clock').textContent,"
-            " pixels: window.view.drawn.map(r => [window.view.colour(r.id), [0, 1, 2, 3, 4, 5, 6, 7].map(k =>"
-            "   window.view.pixelAt(r.x + 2 * Math.cos(k * Math.PI / 4), r.y + 2 * Math.sin(k * Math.PI / 4)))])}"
-            " : null"), 60, "the page to show six live robots")
+        got = wait_for(lambda: driver.execute_script(RING_JS), 60, "the page to show six live robots")
         assert isinstance(got, dict)
         shot = tmp_path / "view.png"
         assert driver.save_screenshot(str(shot))
@@ -119,15 +177,12 @@ def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fl
     finally:
         driver.quit()
     assert got["n"] == 6 and float(got["clock"]) > 0
-    # Each robot's own colour is painted around its centre (2 cm out, inside its 3.5 cm radius;
-    # its heading line, its id, a gBest cross or a neighbour may cover a few of the 8 points:
-    # a cross made where the robot stands lies on the 4 diagonal ones, and a point beside a
-    # black line is the colour a few percent darker, antialiased).
-    def ours(px: list[int], colour: list[int]) -> bool:
-        return all(0.85 * c - 1 <= p <= c for p, c in zip(px[:3], colour, strict=True))
-
-    for colour, ring in got["pixels"]:
-        assert sum(ours(px, colour) for px in ring) >= 4, (colour, ring)
+    for robot in got["drawn"]:
+        free = _uncovered(robot, got)
+        # The overlays of one robot (its heading, a cross on it) leave most of its 16 points.
+        assert len(free) >= 8, (robot["id"], len(free))
+        wrong = [px for px in free if not _ours(px[2], got["colours"][str(robot["id"])])]
+        assert not wrong, (robot["id"], got["colours"][str(robot["id"])], wrong)
     fleet.signal("run", signal.SIGINT)
     try:
         rc = fleet.children["run"].proc.wait(30)
