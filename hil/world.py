@@ -76,7 +76,7 @@ def run(cfg: HilWorldConfig, stop: Stop) -> dict[str, Any]:
         xbee.close()
     summary = node.summary
     assert summary is not None
-    from world.plot import write_run  # matplotlib costs ~1 s to import: only when drawing
+    from world.runout import write_run
 
     write_run(cfg.out, node.arena, summary)
     return summary

@@ -14,6 +14,17 @@ import pytest
 from agents.bus import session_for
 from agents.config import ZenohConfig
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
+from world.runout import PICTURES_ENV
+
+# Runs draw no pictures here (children inherit it): matplotlib's import and two figures cost
+# 2-4 CPU s a world process. The tests of the pictures ask for them with the `pictures` fixture.
+os.environ[PICTURES_ENV] = "0"
+
+
+@pytest.fixture
+def pictures(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Runs started by this test (and their child processes) write their pictures."""
+    monkeypatch.setenv(PICTURES_ENV, "1")
 
 
 @pytest.fixture
@@ -77,3 +88,33 @@ def _no_leftover_threads():
             break
         time.sleep(0.01)
     assert not left, f"test left threads running: {[t.name for t in left]}"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The heavy tests (marked `heavy(cpu_s)`) first, spread over the xdist workers.
+
+    `--dist worksteal` hands each worker a contiguous slice of the collection and a worker that
+    runs dry steals from the others' tails. A heavy test left at the end of a slice runs alone
+    while the other core idles (measured: one worker ended 200 s after the other), so each slice
+    starts with its share of the heavy tests (longest first, each to the lightest slice) and
+    the rest keep their order (module fixtures stay shared). Every worker sorts alike, as xdist
+    requires."""
+    workers = int(getattr(config, "workerinput", {}).get("workercount", 1))
+    heavy = sorted((i for i in items if i.get_closest_marker("heavy")),
+                   key=lambda i: -float(i.get_closest_marker("heavy").args[0]))  # type: ignore[union-attr]
+    if not heavy:
+        return
+    rest = [i for i in items if not i.get_closest_marker("heavy")]
+    shares: list[list[pytest.Item]] = [[] for _ in range(workers)]
+    loads = [0.0] * workers
+    for item in heavy:
+        j = loads.index(min(loads))
+        shares[j].append(item)
+        loads[j] += float(item.get_closest_marker("heavy").args[0])  # type: ignore[union-attr]
+    ordered: list[pytest.Item] = []
+    for j in range(workers):  # slice j is what worksteal gives worker j: len(pending) // workers left
+        size = (len(items) - len(ordered)) // (workers - j)
+        take = max(0, size - len(shares[j]))
+        ordered += shares[j] + rest[:take]
+        rest = rest[take:]
+    items[:] = ordered + rest

@@ -20,7 +20,7 @@ RUNS = [
 
 
 @pytest.mark.parametrize(("name", "controller", "seed"), RUNS, ids=[f"{n}-{c}" for n, c, _ in RUNS])
-def test_every_robot_reaches_with_no_obstacle_collision(tmp_path, name, controller, seed):
+def test_every_robot_reaches_with_no_obstacle_collision(tmp_path, pictures, name, controller, seed):
     scenario = tmp_path / f"{name}.toml"
     text = (SCENARIOS / f"{name}.toml").read_text()
     scenario.write_text(text.replace('name = "paper"  # or "improved"', f'name = "{controller}"'))

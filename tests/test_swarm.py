@@ -18,7 +18,7 @@ PAPER1 = SCENARIOS / "paper-1-one-target.toml"
 GOOD_SEED = "5"  # a seed whose paper-controller run finishes in ~40 s simulated
 
 
-def test_swarm_run_completes_the_one_target_scenario(tmp_path):
+def test_swarm_run_completes_the_one_target_scenario(tmp_path, pictures):
     out = tmp_path / "run"
     proc = subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", GOOD_SEED),
                           check=False, capture_output=True, text=True, timeout=240)

@@ -58,7 +58,7 @@ def run_local(sc: Scenario, out: Path | None = None, tap: Tap | None = None) -> 
     summary = world.summary | {"mode": "in-process", "wall_time_s": round(wall, 3),
                                "speedup": round(world.arena.t / wall, 2) if wall > 0 else None}
     if out is not None:
-        from world.plot import write_run  # matplotlib costs ~1 s to import: only when drawing
+        from world.runout import write_run
 
         write_run(out, world.arena, summary)
     return summary, world.arena

@@ -82,7 +82,7 @@ def main(cfg: WorldConfig) -> int:
     summary = node.summary
     assert summary is not None
     if cfg.out is not None:
-        from world.plot import write_run  # matplotlib costs ~1 s to import: only when drawing
+        from world.runout import write_run
 
         write_run(cfg.out, node.arena, summary)
     missing = summary["agents"]["never_appeared"]

@@ -8,7 +8,6 @@ start, end, home region, target areas, target path and obstacles.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -140,10 +139,8 @@ def snapshots(pic: Picture, path: Path, count: int = 4) -> None:
     plt.close(fig)
 
 
-def write_run(out: Path, arena: Arena, summary: dict[str, Any]) -> None:
-    """summary.json, trajectories.png and snapshots.png of one run."""
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+def write_pictures(out: Path, arena: Arena) -> None:
+    """trajectories.png and snapshots.png of one run (world/runout.py writes its summary)."""
     sc = arena.sc
     reached = sum(t is not None for t in arena.reach_time)
     pic = picture_of(sc, arena, f"{sc.name}  seed {sc.seed}  {sc.controller.name}: {reached}/{arena.n} reached, "
