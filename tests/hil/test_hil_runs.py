@@ -66,18 +66,26 @@ def firmware_clean(s: dict) -> None:
     assert s["dropped_total"] == 0
 
 
-@pytest.mark.parametrize("scenario", ["paper-1-one-target.toml", "paper-2-one-target-obstacles.toml"])
-def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path, scenario: str):
-    path = SCENARIOS / scenario
-    s = run(RunConfig(path, tmp_path / "out", hil=True, hil_build=hil_build))
+def hil_clean(s: dict) -> None:
+    """A whole HIL run: everyone reached without touching, the firmware clean, the reflex ran."""
     assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
     assert s["collisions"]["robot_obstacle"] == 0 and s["collisions"]["robot_robot"] == 0
     firmware_clean(s)
     assert sum(r["reflex_interrupts"] for r in s["hil"]["robots"]) > 0  # Table 1 ran in the firmware
     assert 0 < s["hil"]["radio"]["air_use"] < 1
+
+
+# paper-1 runs whole in HIL in the camera test below (the same run, with the tracker's poses),
+# which asserts hil_clean too; a second paper-1 run here without the camera cost ~50 CPU s
+# for no check the camera run and paper-2 here do not make.
+@pytest.mark.heavy(77)  # CPU s, children included (bench/suite_cpu.py)
+def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path):
+    path = SCENARIOS / "paper-2-one-target-obstacles.toml"
+    s = run(RunConfig(path, tmp_path / "out", hil=True, hil_build=hil_build))
+    hil_clean(s)
     # Against the pure simulation of the same seed: all reached in both, the time to all reached
-    # within 50 % and the mean reach time within 25 % (seed 1: paper-1 29.5 s vs 40.3 s, mean
-    # 22.4 s vs 22.6 s; paper-2 46.8 s vs 44.6 s, mean 37.5 s vs 32.9 s).
+    # within 50 % and the mean reach time within 25 % (seed 1: paper-2 46.8 s vs 44.6 s, mean
+    # 37.5 s vs 32.9 s; paper-1 when it ran here: 29.5 s vs 40.3 s, mean 22.4 s vs 22.6 s).
     # They differ because a command reaches the firmware ~6-9 ms into its step (radio latency,
     # air time, 23 bytes at 38400 baud), speeds are quantised to mm/s and to duty /255, the
     # agents see sensors one report later, and the firmware's reflex starts at the pin edge
@@ -90,6 +98,8 @@ def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path, scenario: s
     assert abs(mean[0] - mean[1]) <= 0.25 * mean[1], mean
 
 
+@pytest.mark.heavy(115)  # CPU s, children included (bench/suite_cpu.py)
+@pytest.mark.timeout(600)  # ~300 s wall at load 15 (measured): the run is long, not stuck
 def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
     """--hil --camera: the world renders every step, the real tracker process finds the robots in
     it and publishes the frames the agents steer by. It runs under paper-1's own time limit
@@ -99,8 +109,7 @@ def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
     twice as long for the same checks; docs/hil.md)."""
     s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", seed=10, hil=True,
                       hil_build=hil_build, camera=True))
-    assert s["mode"] == "hil" and s["all_reached"], s["reach_time_s"]
-    assert s["collisions"]["robot_obstacle"] == 0 and s["collisions"]["robot_robot"] == 0
+    hil_clean(s)
     tr = s["tracker"]
     assert tr["frames"] == s["steps"] and tr["frames_missing"] == 0, tr  # one tracked frame a step
     assert tr["tracker"]["frames"] == s["steps"] and tr["tracker"]["bad_images"] == 0, tr
