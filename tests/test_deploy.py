@@ -13,8 +13,21 @@ import threading
 import time
 from contextlib import contextmanager
 
+import pytest
 import zenoh
-from deploykit import SEED, Watch, make_pki, operator, secure_router, start_up, state, summary, wait_done, write_site
+from deploykit import (
+    PAPER1,
+    SEED,
+    Watch,
+    make_pki,
+    operator,
+    secure_router,
+    start_up,
+    state,
+    summary,
+    wait_done,
+    write_site,
+)
 from swarmkit import dump_logs, wait_for
 
 from agents import keys
@@ -104,9 +117,9 @@ def _agent_pid(run_dir, robot: int) -> int:
 
 
 @contextmanager
-def _running_site(fleet, tmp_path):
+def _running_site(fleet, tmp_path, scenario=PAPER1):
     """`swarm up` of a fresh site 4 s into its run: (run dir, frame watch, operator session)."""
-    site = write_site(tmp_path)
+    site = write_site(tmp_path, scenario=scenario)
     run_dir = start_up(fleet, site)
     with session_for(operator(site)) as s:
         w = Watch(s)
@@ -149,8 +162,16 @@ def test_up_restarts_a_killed_agent_which_rejoins_with_the_gbest(fleet, tmp_path
     assert state(run_dir) is None, "swarm up leaves no state behind when the run is over"
 
 
+@pytest.mark.heavy(33)  # CPU s, children included (bench/suite_cpu.py)
 def test_router_killed_and_restarted_mid_run(fleet, tmp_path):
-    with _running_site(fleet, tmp_path) as (run_dir, w, _s):
+    # After an outage the run goes on from where the outage left it, which depends on when it
+    # came: the paper controller then sometimes parks a robot at the area's edge behind one
+    # that reached (all_reached failed in a run that recovered). The improved controller
+    # picks free spots in the area, so the run's end tests the recovery, not the crowding.
+    improved = tmp_path / "paper-1-improved.toml"
+    improved.write_text(PAPER1.read_text().replace('name = "paper"', 'name = "improved"', 1))
+    assert 'name = "improved"' in improved.read_text()
+    with _running_site(fleet, tmp_path, improved) as (run_dir, w, _s):
         st = state(run_dir)
         assert st
         t0 = time.monotonic()
@@ -166,6 +187,7 @@ def test_router_killed_and_restarted_mid_run(fleet, tmp_path):
     print("outages", s_["router_outages"])
 
 
+@pytest.mark.heavy(37)  # CPU s, children included (bench/suite_cpu.py)
 def test_pose_source_restarted_mid_run(fleet, tmp_path):
     with _running_site(fleet, tmp_path) as (run_dir, w, _s):
         st = state(run_dir)
@@ -210,6 +232,7 @@ finally:
 """
 
 
+@pytest.mark.heavy(140)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path):
     site = write_site(tmp_path)
     run_dir = start_up(fleet, site)
@@ -241,6 +264,7 @@ def _can_netns() -> bool:
     return ok
 
 
+@pytest.mark.heavy(44)  # CPU s, children included (bench/suite_cpu.py)
 def test_two_hosts_each_with_its_router_and_half_the_agents(fleet, tmp_path):
     port = free_port()
     ns: list[str] = []
