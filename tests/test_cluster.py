@@ -67,6 +67,7 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return [{k: v for k, v in r.items() if k not in WALL} for r in csv.DictReader(fh)]
 
 
+@pytest.mark.heavy(62)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_sweep_gives_the_same_results_csv_on_the_cluster_as_on_the_local_pool(tmp_path, cluster):
     # both controllers: the study runs the improved one, whose planner state must not leak between trials.
     # 8 s simulated (was 15): state left by a trial acts from the next one's first step, and by 8 s
@@ -88,6 +89,7 @@ def _folders(out: Path) -> set[str]:
     return {p.parent.name for p in out.glob("trials/*/result.json")}
 
 
+@pytest.mark.heavy(31)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_worker_killed_mid_trial_has_its_trial_re_run_on_the_other(tmp_path, cluster, fleet):
     from distributed import Client
 
@@ -118,6 +120,7 @@ def test_a_worker_killed_mid_trial_has_its_trial_re_run_on_the_other(tmp_path, c
     assert lost <= _folders(out)
 
 
+@pytest.mark.heavy(38)  # CPU s, children included (bench/suite_cpu.py)
 def test_an_interrupted_cluster_sweep_cancels_its_tasks_and_resumes(tmp_path, cluster, fleet):
     from distributed import Client
 

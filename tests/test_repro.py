@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 from swarmkit import SCENARIOS
 
 from swarm.launch import swarm_cmd
@@ -21,6 +22,7 @@ def figures(s: dict) -> dict:
     return {k: s[k] for k in SAME} | {"gbest": {k: v for k, v in s["gbest"].items() if k != "gbest_delay_sum_s"}}
 
 
+@pytest.mark.heavy(29)  # CPU s, children included (bench/suite_cpu.py)
 def test_same_seed_over_zenoh_under_load_is_the_in_memory_run(tmp_path):
     sc = tmp_path / "short.toml"
     sc.write_text(SHORT)

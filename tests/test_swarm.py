@@ -7,6 +7,7 @@ import signal
 import subprocess
 import time
 
+import pytest
 import zenoh
 from swarmkit import SCENARIOS, client_args, dump_logs, wait_for
 
@@ -18,6 +19,7 @@ PAPER1 = SCENARIOS / "paper-1-one-target.toml"
 GOOD_SEED = "5"  # a seed whose paper-controller run finishes in ~40 s simulated
 
 
+@pytest.mark.heavy(24)  # CPU s, children included (bench/suite_cpu.py)
 def test_swarm_run_completes_the_one_target_scenario(tmp_path, pictures):
     out = tmp_path / "run"
     proc = subprocess.run(swarm_cmd("run", str(PAPER1), "--out", str(out), "--seed", GOOD_SEED),
@@ -62,6 +64,7 @@ class Frames:
             self.gone[str(sample.key_expr)] = time.monotonic()
 
 
+@pytest.mark.heavy(22)  # CPU s, children included (bench/suite_cpu.py)
 def test_killed_agent_leaves_the_rest_finishing_and_its_robot_stopped(fleet, router, client, tmp_path):
     # Started by hand as README's by-hand run is: at the end the world announces it on
     # swarm/end and the agents exit 0 by themselves, except one told --stay.

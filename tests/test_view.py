@@ -153,6 +153,7 @@ def _ours(px: list[int], colour: list[int]) -> bool:
     return all(0.85 * c - 1 <= p <= c for p, c in zip(px[:3], colour, strict=True))
 
 
+@pytest.mark.heavy(45)  # CPU s, children included (bench/suite_cpu.py)
 def test_the_page_in_chromium_shows_every_robot_where_the_frame_put_it(fleet: Fleet, tmp_path: Path) -> None:
     scenario = SCENARIOS / "paper-2-one-target-obstacles.toml"
     port, http = free_port(), free_port()
