@@ -19,8 +19,6 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
-import numpy as np
-
 if TYPE_CHECKING:
     from agents.config import ControllerConfig
     from agents.protocol import Controller, ControllerClass
@@ -102,5 +100,7 @@ def resolve(name: str) -> ControllerClass:
 
 def make_controller(cfg: ControllerConfig, seed: int, robot: int) -> Controller:
     """A controller with its own generator, seeded by the scenario seed and the robot id."""
+    import numpy as np  # here, not at the top: the router and the CLI's parsing import this module
+
     rng = np.random.default_rng(np.random.SeedSequence([seed, robot]))
     return resolve(cfg.name)(cfg, rng)
