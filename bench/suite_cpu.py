@@ -30,6 +30,14 @@ def _cpu() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
+_failed: set[str] = set()
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.failed:
+        _failed.add(report.nodeid)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
     out = os.environ.get("SUITE_CPU_DIR")
@@ -39,7 +47,7 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> 
         return
     worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
     row = {"test": item.nodeid, "worker": worker, "start": w0, "wall": time.time() - w0,
-           "cpu": _cpu() - c0}
+           "cpu": _cpu() - c0, "failed": item.nodeid in _failed}
     Path(out).mkdir(parents=True, exist_ok=True)
     with (Path(out) / f"{worker}.jsonl").open("a") as f:
         f.write(json.dumps(row) + "\n")
@@ -52,7 +60,7 @@ def report(out: Path, top: int) -> None:
     print(f"{len(rows)} tests, {total_cpu:.0f} CPU s in tests (children reaped included)\n")
     print("| test | CPU s | wall s |\n|---|---|---|")
     for r in rows[:top]:
-        print(f"| `{r['test']}` | {r['cpu']:.1f} | {r['wall']:.1f} |")
+        print(f"| `{r['test']}`{' (failed)' if r.get('failed') else ''} | {r['cpu']:.1f} | {r['wall']:.1f} |")
     t0 = min(r["start"] for r in rows)
     print("\n| worker | tests | CPU s | first start | last end |\n|---|---|---|---|---|")
     for w in sorted({r["worker"] for r in rows}):
