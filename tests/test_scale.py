@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.grid import near_pairs
 from world import sim
 from world.scenario import load_scenario
 
@@ -38,7 +39,7 @@ def test_cell_list_gives_the_same_run_as_every_pair(monkeypatch):
 
 def test_near_pairs_finds_exactly_the_close_pairs():
     xy = np.random.default_rng(1).uniform(0, 100, (400, 2))
-    i, j = sim.near_pairs(xy, 7.0)
+    i, j = near_pairs(xy, 7.0)
     d = np.hypot(xy[:, 0, None] - xy[None, :, 0], xy[:, 1, None] - xy[None, :, 1])
     want = np.argwhere(np.triu(d < 7.0, 1))
     assert np.array_equal(np.stack([i, j], axis=1), want)

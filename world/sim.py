@@ -16,10 +16,7 @@ import numpy as np
 
 from agents import const
 from agents.const import ROBOT_DIAMETER, ROBOT_RADIUS, SENSOR_ANGLES, SENSOR_HALF_BEAM, SENSOR_RANGE, V_MAX
-from agents.grid import (
-    close_pairs,
-    near_pairs,  # noqa: F401 (tests reach the cell list here)
-)
+from agents.grid import close_pairs
 from agents.messages import Pose, Target
 from world import bound, drive
 from world.layout import MovingTarget, start_positions
