@@ -1,7 +1,7 @@
 """The radio path between the gateway's serial line and the firmware bodies, as the arena's bodies.
 
 `RadioBodies` is what world.sim.Bodies asks for: each step it injects the faults
-due, puts the newest frame per address the gateway wrote on the air (radio model,
+due, puts the newest command the gateway wrote for each robot on the air (radio model,
 hil/radio.py), runs every firmware for H (hil/bodies.py), and writes the status
 frames that reached the coordinator by the step's end to the gateway. The
 coordinator (hil/xbee.py) hands the gateway's transmit requests over from its
@@ -103,21 +103,36 @@ class RadioBodies:
             while True:
                 self.held.append(self.tx.get_nowait())
 
+    def _carried(self, tx: Transmission) -> frozenset[object]:
+        """Whom a frame commands: its robot, a packed broadcast's slots, else the frame's own address."""
+        data = tx.rf_data
+        if tx.dest == BROADCAST and len(data) >= pl.PACKED_HEADER_LEN and data[0] == pl.PAYLOAD_CMD_PACKED:
+            first = data[pl.PACKED_FIRST_OFFSET]
+            return frozenset(range(first, first + data[pl.PACKED_COUNT_OFFSET]))
+        robot = self.by_address.get(tx.dest)
+        return frozenset([tx.dest if robot is None else robot])
+
     def _on_air(self, t: float) -> None:
-        newest: dict[tuple[str, int], Transmission] = {}
-        for _, tx in self.held:
-            first = tx.rf_data[pl.PACKED_FIRST_OFFSET] if tx.dest == BROADCAST and len(tx.rf_data) > 3 else -1
-            k = (tx.dest, first)
-            if k in newest:
+        # Only the newest command reaches each robot: a frame every robot of which a later one
+        # commands is merged into it. Per robot, not per frame: a broadcast the gateway made of
+        # the one fresh command it held (its others had aged out while a loaded step ran)
+        # is the whole step's broadcast's, whatever wall time it went at.
+        covered: set[object] = set()
+        newest: list[Transmission] = []
+        for _, tx in reversed(self.held):
+            carried = self._carried(tx)
+            if carried <= covered:
                 self.count["superseded"] += 1
-                old = newest[k]
-                if old.frame_id:
-                    self.xbee.transmit_status(old.kind, old.frame_id, True)  # merged into the newer one
-            newest[k] = tx
+                if tx.frame_id:
+                    self.xbee.transmit_status(tx.kind, tx.frame_id, True)  # merged into the newer one
+                continue
+            covered |= carried
+            newest.append(tx)
+        newest.reverse()
         self.held = []
         if newest:
             self.air_times.append(t)
-        for tx in newest.values():
+        for tx in newest:
             if tx.dest == BROADCAST:
                 arrivals = self.radio.broadcast(t, len(tx.rf_data), [self.cfg.link_up(i, t) for i in range(self.n)])
                 for i, at in enumerate(arrivals):

@@ -15,7 +15,7 @@ from gateway import budget
 from gateway import payload as pl
 from hil import robotsim as rs
 from hil.bodies import PIN_SETTLE, FirmwareBodies
-from hil.config import load_hil_config
+from hil.config import HilConfig, load_hil_config
 from hil.radio import Radio, RadioConfig
 from hil.xbee import from_robot, to_robot
 
@@ -133,3 +133,39 @@ def test_hung_main_loop_is_reset_by_the_watchdog(body: FirmwareBodies):
     assert stop - 0.120 <= 0.075  # WDTO_60MS (nominal 60 ms; 64 ms at the typical 128 kHz)
     statuses = [pl.Status.decode(from_robot(f)) for _, _, f in body.take_outbox()]
     assert statuses[-1].watchdog_reset
+
+
+class _Air:
+    """The firmware bodies and coordinator as RadioBodies sees them: who got what, when."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.t, self.got = n, 0.0, list[tuple[int, float, bytes]]()
+        self.on_transmit = None
+        self.statuses = list[tuple[int, bool]]()
+
+    def deliver(self, robot: int, at: float, frame: bytes) -> None:
+        self.got.append((robot, at, frame))
+
+    def transmit_status(self, kind: int, frame_id: int, ok: bool) -> None:
+        self.statuses.append((frame_id, ok))
+
+
+def test_each_robot_gets_only_the_newest_command_the_gateway_wrote_for_it():
+    """A loaded step: the gateway broadcast robot 1's command alone (robot 0's had aged out),
+    then the whole step. Only the whole step goes on the air, as in a run where robot 1's came
+    second; a frame with a robot no later one commands still goes."""
+    from hil.link import RadioBodies
+    from hil.xbee import BROADCAST, Transmission, address
+
+    air = _Air(3)
+    link = RadioBodies(HilConfig(), 1, air, air)  # type: ignore[arg-type]
+    alone = pl.PackedCommand(7, 1, ((10, 10),)).encode()
+    whole = pl.PackedCommand(7, 0, ((5, 5), (10, 10))).encode()
+    unicast = pl.Command(7, 20, 20).encode()
+    link.held = [(0.0, Transmission(0x10, BROADCAST, 0, alone)), (0.0, Transmission(0x10, address(2), 4, unicast)),
+                 (0.0, Transmission(0x10, BROADCAST, 0, whole))]
+    link._on_air(1.0)
+    assert [(r, f) for r, _, f in air.got] == [(2, to_robot(unicast)), *((i, to_robot(whole)) for i in range(3))]
+    assert link.count["superseded"] == 1 and air.statuses == [(4, True)]
+    one = budget.air_time(len(whole), unicast=False)
+    assert air.got[1][1] == air.got[3][1] == pytest.approx(1.0 + link.radio.cfg.latency + one)
