@@ -81,13 +81,14 @@ def plan(sw: Sweep, out: Path | None, pilot: int, detect: float, power: float, a
              f"(mean pilot trial x trials / jobs; trials that fail run their whole time limit)"]
     if len(resid) >= 4:
         spread = statistics.pstdev(resid)
-        n_one = stats.seeds_needed(resid, detect, alpha, power, seed=1)
-        n_all = stats.seeds_needed(resid, detect, alpha / max(1, m), power, seed=1)
+        n_one = stats.seeds_needed(resid, detect, alpha, power, seed=1, failed=failed)
+        n_all = stats.seeds_needed(resid, detect, alpha / max(1, m), power, seed=1, failed=failed)
         lines += [f"within-cell spread of time to all reached: sd {spread:.1f} s over {len(resid)} pilot trials",
                   f"to detect a {detect:g} s shift in median time with power {power:g} (Mann-Whitney, simulated "
-                  f"from the pilot's spread): {_n(n_one)} seeds per cell at alpha {alpha:g}; {_n(n_all)} at "
-                  f"alpha {alpha:g}/{m} (Holm's first step over the sweep's {m} comparisons)",
-                  *_main_effect_lines(sw, resid, detect, alpha, power),
+                  f"from the pilot's spread and its {failed:.0%} failures): {_n(n_one)} seeds per cell at "
+                  f"alpha {alpha:g}; {_n(n_all)} at alpha {alpha:g}/{m} "
+                  f"(Holm's first step over the sweep's {m} comparisons)",
+                  *_main_effect_lines(sw, resid, detect, alpha, power, failed),
                   f"this sweep has {len(sw.seeds)} seeds per cell"]
     else:
         lines.append("too few pilot trials per cell for the spread: raise --pilot")
@@ -100,7 +101,8 @@ def main_effects(sw: Sweep) -> int:
     return len(sw.scenarios) * sum(len(v) - 1 for _, v in sw.vary) if len(sw.vary) > 1 else 0
 
 
-def _main_effect_lines(sw: Sweep, resid: list[float], detect: float, alpha: float, power: float) -> list[str]:
+def _main_effect_lines(sw: Sweep, resid: list[float], detect: float, alpha: float, power: float,
+                       failed: float) -> list[str]:
     m = main_effects(sw)
     if not m:
         return []
@@ -108,8 +110,8 @@ def _main_effect_lines(sw: Sweep, resid: list[float], detect: float, alpha: floa
     lines = []
     for key, levels in sw.vary:
         pool = cells // len(levels)
-        n_one = stats.seeds_needed(resid, detect, alpha, power, seed=1, pool=pool)
-        n_all = stats.seeds_needed(resid, detect, alpha / m, power, seed=1, pool=pool)
+        n_one = stats.seeds_needed(resid, detect, alpha, power, seed=1, pool=pool, failed=failed)
+        n_all = stats.seeds_needed(resid, detect, alpha / m, power, seed=1, pool=pool, failed=failed)
         lines.append(f"main effect of {key} (each seed's median over the {pool} cells of a level): "
                      f"{_n(n_one)} seeds at alpha {alpha:g}; {_n(n_all)} at alpha {alpha:g}/{m} "
                      f"(Holm's first step over the sweep's {m} main effects)")

@@ -128,7 +128,7 @@ def holm(ps: Sequence[float]) -> list[float]:
 
 def seeds_needed(residuals: Sequence[float], shift: float, alpha: float, power: float, seed: int,
                  candidates: Sequence[int] = (5, 10, 15, 20, 30, 40, 50, 75, 100, 150, 200, 300, 500),
-                 reps: int = 400, pool: int = 1) -> int | None:
+                 reps: int = 400, pool: int = 1, failed: float = 0.0) -> int | None:
     """Smallest seeds per cell at which a two-sided Mann-Whitney test at `alpha` finds a
     shift of `shift` s in time with probability >= `power`, simulated by drawing both
     cells from the pilot's within-cell spread (`residuals`, failures as +inf) and
@@ -136,15 +136,22 @@ def seeds_needed(residuals: Sequence[float], shift: float, alpha: float, power: 
 
     `pool` > 1 plans a main effect: each seed's value is the median of `pool` cells
     (swarm/analysis.py main_effects), drawn independently; the test stays unpaired, so
-    the figure is an upper bound where seeds correlate across cells."""
+    the figure is an upper bound where seeds correlate across cells.
+
+    `failed`: the share of trials that never all reach. Each simulated trial in either
+    cell fails with that chance and counts as FAILED, as `compare` counts it: failures
+    are ties at the top, shift or not, so they dilute the shift the test can see."""
     r = np.asarray(residuals, dtype=float)
     r = r[np.isfinite(r)]
     if len(r) < 2:
         return None
     rng = np.random.default_rng(seed)
+    def cell(n: int, by: float) -> np.ndarray:
+        x = rng.choice(r, size=(reps, n, pool)) + by
+        return np.median(np.where(rng.random(x.shape) < failed, FAILED, x), axis=2)
+
     for n in candidates:
-        a = np.median(rng.choice(r, size=(reps, n, pool)), axis=2)
-        b = np.median(rng.choice(r, size=(reps, n, pool)), axis=2) + shift
+        a, b = cell(n, 0.0), cell(n, shift)
         p = stats.mannwhitneyu(a, b, axis=1, alternative="two-sided").pvalue
         if np.mean(p <= alpha) >= power:
             return n

@@ -108,7 +108,7 @@ def test_plan_counts_the_main_effects_as_their_own_family(tmp_path):
 
     sw = _sweep(tmp_path)  # topology (3 levels) x loss (2 levels)
     assert plan.comparisons(sw) == 2 * 2 + 1 * 3 and plan.main_effects(sw) == 2 + 1
-    lines = plan._main_effect_lines(sw, list(np.random.default_rng(1).normal(0, 8, 100)), 5.0, 0.05, 0.8)
+    lines = plan._main_effect_lines(sw, list(np.random.default_rng(1).normal(0, 8, 100)), 5.0, 0.05, 0.8, 0.0)
     assert [ln.split(" (")[0] for ln in lines] == ["main effect of topology", "main effect of sharing.loss"]
     assert "median over the 2 cells of a level" in lines[0] and "over the 3 cells" in lines[1]
     assert all("alpha 0.05/3" in ln for ln in lines)

@@ -112,3 +112,14 @@ def test_a_main_effect_pooled_over_cells_needs_fewer_seeds_than_one_cell():
     pooled = stats.seeds_needed(resid, 5.0, 0.05, 0.8, seed=1, pool=9)
     assert one is not None and pooled is not None and pooled < one
     assert stats.seeds_needed(resid, 0.0, 0.05, 0.8, seed=1, pool=9) is None
+
+
+def test_failures_in_the_pilot_raise_the_seeds_needed():
+    resid = list(np.random.default_rng(3).normal(0, 10, 200))
+    clean = stats.seeds_needed(resid, 10.0, 0.05, 0.8, seed=1)
+    some = stats.seeds_needed(resid, 10.0, 0.05, 0.8, seed=1, failed=0.3)
+    assert clean is not None and some is not None and some > clean
+    # failing every trial leaves nothing to tell apart; a main effect's pooled median too
+    assert stats.seeds_needed(resid, 10.0, 0.05, 0.8, seed=1, failed=1.0) is None
+    pooled = stats.seeds_needed(resid, 10.0, 0.05, 0.8, seed=1, pool=9, failed=0.3)
+    assert pooled is not None and pooled < some
