@@ -81,6 +81,7 @@ STATS_PERIOD: Final = 1.0  # s wall, how often processes publish their counters
 GBEST_FETCH_TIMEOUT: Final = 0.5  # s wall, late joiner's get for the current gBest
 PROCESS_STOP_GRACE: Final = 3.0  # s wall, SIGTERM to SIGKILL when stopping children
 READY_TIMEOUT: Final = 20.0  # s wall, children must announce themselves by then
+RECORD_DRAIN: Final = 30.0  # s wall, a recording may take this long after the world exits to hear its end
 
 # --- Zenoh -------------------------------------------------------------------
 DEFAULT_ROUTER_PORT: Final = 7447

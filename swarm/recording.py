@@ -53,6 +53,7 @@ class McapLog:
 
     def __init__(self, path: Path, static: Static | None = None) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
         self._fh: IO[bytes] = path.open("wb")
         self._w = Writer(self._fh)
         self._w.start(profile="", library="pso-swarm")
@@ -64,6 +65,7 @@ class McapLog:
         self._fg: dict[str, int] = {}
         self._gbest: dict[int, GBest] = {}
         self.frames = 0  # frames seen, for a caller waiting on the last one
+        self.ended = False  # the world's end announcement is in: nothing of the run comes after it
         self._lock = threading.Lock()
         self.count = 0
 
@@ -88,6 +90,7 @@ class McapLog:
                 ch = self._channels[key] = self._w.register_channel(key, ENCODING, schema_id=0)
             self._w.add_message(ch, log_time=t_ns, data=payload, publish_time=t_ns, sequence=self.count)
             self.count += 1
+            self.ended = self.ended or key == keys.END
             kind = self._kind(key)
             try:
                 if kind == "gbest":

@@ -19,6 +19,7 @@ from typing import Any
 
 from agents.bus import session_for
 from agents.config import ConfigError, ZenohConfig
+from agents.const import RECORD_DRAIN
 from swarm.launch import Fleet, free_port, swarm_cmd, wait_port
 from swarm.recording import McapLog, recording
 from swarm.viewstate import Static
@@ -69,7 +70,7 @@ def run(cfg: RunConfig) -> dict[str, Any]:
         if cfg.record is not None:
             # Subscribed before the world starts, so the first frame is in the file.
             session = stack.enter_context(session_for(ZenohConfig(mode="client", connect=(endpoint,))))
-            stack.enter_context(recording(session, cfg.record, Static.of(sc)))
+            log = stack.enter_context(recording(session, cfg.record, Static.of(sc)))
         fleet.start("world", swarm_cmd("world", str(cfg.scenario), "--out", str(cfg.out), *common, *seed,
                                        *clock, *hil), show_stderr=True)
         if cfg.hil:
@@ -89,6 +90,8 @@ def run(cfg: RunConfig) -> dict[str, Any]:
             if "world" in done:
                 if done["world"] != 0:
                     raise RunFailed(f"the world exited with code {done['world']}; see {cfg.out}/logs")
+                if cfg.record is not None:
+                    _drain(log)
                 break
             # Agents exit 0 once the world announces the end, maybe before it has exited.
             crashed = sorted(n for n, code in done.items() if n != "world" and code != 0)
@@ -97,6 +100,17 @@ def run(cfg: RunConfig) -> dict[str, Any]:
                 raise RunFailed(f"{names} died before the run ended; see {cfg.out}/logs")
             time.sleep(0.05)
     return dict(json.loads(summary_path.read_text()))
+
+
+def _drain(log: McapLog) -> None:
+    """The world has exited, but under load its last frames can still be queued for the recorder
+    (it writes on zenoh's thread): closing now would cut the file's tail (464 of 500 frames, seen)."""
+    deadline = time.monotonic() + RECORD_DRAIN
+    while not log.ended and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if not log.ended:
+        print(f"warning: {log.path} misses the run's end: its last {RECORD_DRAIN:.0f} s brought no end "
+              f"announcement ({log.frames} frames recorded)", file=sys.stderr)
 
 
 def _check_free(port: int) -> None:

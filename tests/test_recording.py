@@ -195,3 +195,25 @@ def test_echo_prints_decoded_messages_and_hz_their_rate(fleet: Fleet, router: st
     assert lines[0]["poses"][0]["robot"] == 2
     hz_out = (logs / "hz.log").read_text()
     assert f"{keys.FRAME}: " in hz_out and " Hz" in hz_out and keys.cmd_key(2) in hz_out
+
+
+def test_a_run_closes_its_recording_only_after_the_worlds_end_announcement(tmp_path, monkeypatch, capsys):
+    """Under load the world exits with its last frames still queued for the recorder; `swarm run`
+    waits for the end announcement (the last thing the world says) before closing the file."""
+    import threading
+
+    from agents.messages import RunEnd
+    from swarm import run
+
+    log = recording.McapLog(tmp_path / "late.mcap")
+    late = threading.Timer(0.3, lambda: log.write(keys.END, RunEnd("time_limit", 1.0).encode(), 1))
+    late.start()
+    run._drain(log)
+    assert log.ended and capsys.readouterr().err == ""
+    log.close()
+    monkeypatch.setattr(run, "RECORD_DRAIN", 0.2)
+    never = recording.McapLog(tmp_path / "cut.mcap")
+    never.write(keys.FRAME, b"\x80", 1)
+    run._drain(never)
+    never.close()
+    assert not never.ended and "misses the run's end" in capsys.readouterr().err
