@@ -19,6 +19,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import cast
 
+from agents.messages.codec import HANDED
 from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, hand_replies, matches
 
 # key, payload, now: where a recorder or a test listens to every put
@@ -181,6 +182,8 @@ class MemoryBus:
             self.puts += 1
             if self.tap is not None:
                 self.tap(item.key, item.payload, self.now)
+            if item.msg is not None:  # the receivers' decode takes the message, not the bytes
+                HANDED.payload, HANDED.msg = item.payload, item.msg
             dead, key, payload, now, queue = self.dead, item.key, item.payload, self.now, self.queue
             for n, h in self._hearers(key):
                 if id(n) not in dead and (outs := h(key, payload, now)):

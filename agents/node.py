@@ -217,7 +217,7 @@ class AgentNode(NodeBase):
         if out.claim is not None:
             # Before the command: the world's next frame then follows it on every link.
             puts.append(Put(keys.gbest_key(out.claim.target), out.claim.encode()))
-        puts.append(Put(keys.cmd_key(self.robot), out.command.encode()))
+        puts.append(Put(keys.cmd_key(self.robot), out.command.encode(), out.command))
         return puts
 
     def _sensors(self, key: str, payload: bytes, now: float) -> list[Output]:

@@ -31,6 +31,10 @@ M = TypeVar("M")
 class Put:
     key: str
     payload: bytes
+    # The typed message `payload` encodes, for a receiver in the same process: the
+    # in-memory bus hands it over (agents/membus.py) so the receiver's decode need not
+    # parse the bytes. Transports send `payload` only; equality ignores it.
+    msg: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)

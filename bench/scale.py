@@ -161,7 +161,12 @@ def parts(n: int) -> dict[str, float]:
              (agents.vecpaper.PaperBatch, "_draw_and_finish", "batch_arrays_ms"),
              (agents.node.AgentNode, "_sensors", "sensors_ms"), (AgentCore, "on_frame", "alone_frame_ms"),
              (world.sim.Arena, "step", "arena_step_ms"), (world.core.WorldNode, "_step_puts", "world_puts_ms"),
-             (PaperController, "step", "controllers_alone_ms"), (FrameView, "_neighbours", "neighbours_ms")]
+             (PaperController, "step", "controllers_alone_ms"), (FrameView, "_neighbours", "neighbours_ms"),
+             (agents.together.StepGroup, "_accept", "group_accept_ms"),
+             (agents.together.StepGroup, "_observe", "group_observe_ms"),
+             (agents.together.StepGroup, "_plan_plain", "group_plan_ms"),
+             (AgentCore, "act", "act_ms"), (agents.node.AgentNode, "answer", "answer_ms"),
+             (world.core.WorldNode, "_cmd", "world_cmd_ms"), (world.core.WorldNode, "_advance", "world_advance_ms")]
 
     def timed(f: Any, label: str) -> Any:
         def g(*a: Any) -> Any:

@@ -264,7 +264,7 @@ class WorldNode(Survival, NodeBase):
     def _step_puts(self, k: int) -> list[Output]:
         """What step k puts: the radios' sensor reports, then the camera's frame."""
         a = self.arena
-        puts: list[Output] = [Put(key, self._report(i).encode()) for i, key in enumerate(self.sensors_keys)]
+        puts: list[Output] = [Put(key, (r := self._report(i)).encode(), r) for i, key in enumerate(self.sensors_keys)]
         return [*puts, Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
 
     def _report(self, i: int) -> SensorReport:

@@ -24,6 +24,19 @@ THETA_MAX = 64 * math.pi  # rad; headings are wrapped, this leaves room for a so
 STATS_ENTRIES_MAX = 256  # keys per stats map: a process has a few dozen
 
 
+class Handed:
+    """The payload the in-memory bus is delivering now and the typed message it encodes
+    (runtime.Put.msg): a decode of that very bytes object in this process may take the
+    message (its types and bounds checked) instead of parsing the bytes. One slot: the
+    bus delivers one put at a time. Over Zenoh nothing is handed and every payload is parsed."""
+
+    payload: object = None
+    msg: object = None
+
+
+HANDED = Handed()
+
+
 class BadMessage(ValueError):
     """A payload that is not a valid message; the text is the reason."""
 

@@ -45,12 +45,15 @@ class SensorReport:
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> SensorReport:
+        h = w.HANDED
+        if data is h.payload and type(m := h.msg) is cls and type(m.robot) is int and type(m.bits) is int \
+                and type(m.reflex) is bool and type(m.seq) is int and type(m.stamp) is float and _sensors_ok(m, limits):
+            return m  # handed by the in-memory bus: what the bytes decode to
         try:
             o = _SENSORS.decode(data)
         except (msgspec.DecodeError, msgspec.ValidationError):
             return cls._decode_checked(data, limits)
-        if (o.v == w.SCHEMA_VERSION and 0 <= o.robot < (limits.robots if limits else _INT_END)
-                and 0 <= o.bits <= w.SENSOR_BITS_MAX and 0 <= o.seq <= w.SEQ_MAX and 0.0 <= o.stamp <= w.STAMP_MAX):
+        if o.v == w.SCHEMA_VERSION and _sensors_ok(o, limits):
             return cls(o.robot, o.bits, o.reflex, o.seq, o.stamp)
         return cls._decode_checked(data, limits)
 
@@ -82,13 +85,15 @@ class WheelCommand:
 
     @classmethod
     def decode(cls, data: bytes, limits: Limits | None = None) -> WheelCommand:
+        h = w.HANDED
+        if data is h.payload and type(m := h.msg) is cls and type(m.robot) is int and type(m.seq) is int \
+                and type(m.left) is float and type(m.right) is float and _cmd_ok(m, limits):
+            return m  # handed by the in-memory bus: what the bytes decode to
         try:
             o = _CMD.decode(data)
         except (msgspec.DecodeError, msgspec.ValidationError):
             return cls._decode_checked(data, limits)
-        top = cls.LIMIT if limits is None else limits.v_max * (1 + 1e-9)
-        if (o.v == w.SCHEMA_VERSION and 0 <= o.robot < (limits.robots if limits else _INT_END)
-                and 0 <= o.seq <= w.SEQ_MAX and abs(o.left) <= top and abs(o.right) <= top):
+        if o.v == w.SCHEMA_VERSION and _cmd_ok(o, limits):
             return cls(o.robot, o.seq, o.left, o.right)
         return cls._decode_checked(data, limits)
 
@@ -163,6 +168,17 @@ class GBest:
         if other is None:
             return True
         return (self.fitness, self.robot) < (other.fitness, other.robot)
+
+
+def _sensors_ok(o: _WireSensors | SensorReport, limits: Limits | None) -> bool:
+    return (0 <= o.robot < (limits.robots if limits else _INT_END) and 0 <= o.bits <= w.SENSOR_BITS_MAX
+            and 0 <= o.seq <= w.SEQ_MAX and 0.0 <= o.stamp <= w.STAMP_MAX)
+
+
+def _cmd_ok(o: _WireCmd | WheelCommand, limits: Limits | None) -> bool:
+    top = WheelCommand.LIMIT if limits is None else limits.v_max * (1 + 1e-9)
+    return (0 <= o.robot < (limits.robots if limits else _INT_END) and 0 <= o.seq <= w.SEQ_MAX
+            and abs(o.left) <= top and abs(o.right) <= top)
 
 
 # The wire maps, typed: msgspec checks the types (no bool for an int or a float), the
