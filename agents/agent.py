@@ -84,19 +84,21 @@ class AgentCore:
             self.gbest[msg.target] = msg
             self.provisional.discard(msg.target)
 
-    def on_batch(self, ready: Ready) -> bool:
+    def on_batch(self, ready: Ready, picks: list[tuple[int, GBest | None, GBest | None]] | None = None) -> bool:
         """A frame's claims from the others all at once (agents.sharing.Ready), taking
         the best as `on_gbest` one by one would end on; False, and nothing taken, when
-        that shortcut might differ (a provisional or future claim, one the frames refuse)."""
+        that shortcut might differ (a provisional or future claim, one the frames refuse).
+        `picks`: `ready.picks(self.centres)`, when the caller has it for many agents."""
         if self.hears_all or self.provisional or ready.latest > self.newest:
             return False
         history, rules = self.history, self.rules
         if not ready.valid(self._verdicts, lambda c: check_claim(c, history, rules) is None):
             return False
-        for target in ready.targets:
-            best = ready.best(target, self.centres, self.robot)
-            if best is not None and self._better(best, self.gbest.get(target)):
-                self.gbest[target] = best
+        gbest, robot = self.gbest, self.robot
+        for target, top, other in ready.picks(self.centres) if picks is None else picks:
+            best = top if top is None or top.robot != robot else other
+            if best is not None and self._better(best, gbest.get(target)):
+                gbest[target] = best
         return True
 
     def adopt(self, claims: list[GBest]) -> None:

@@ -243,7 +243,28 @@ class Ready:
     def best(self, target: int, centres: dict[int, tuple[float, float]], robot: int) -> GBest | None:
         """The claim for `target` from a robot other than `robot` that taking them one by
         one in order ends on: the least by `AgentCore._better`'s measure, the first of equals."""
-        key = (target, tuple(sorted(centres.items())))
+        for i in self._rank(target, tuple(sorted(centres.items())), centres):
+            if self.claims[i].robot != robot:
+                return self.claims[i]
+        return None
+
+    def picks(self, centres: dict[int, tuple[float, float]]) -> list[tuple[int, GBest | None, GBest | None]]:
+        """Per target (ascending): the claim `best` gives every robot but the top claim's
+        own, and the one it gives that robot (the first from another robot), so each
+        agent of a process takes its best without ranking again."""
+        key = tuple(sorted(centres.items()))
+        out: list[tuple[int, GBest | None, GBest | None]] = []
+        for target in self.targets:
+            ranked = self._rank(target, key, centres)
+            top = self.claims[ranked[0]] if ranked else None
+            other = None if top is None else next(
+                (self.claims[i] for i in ranked if self.claims[i].robot != top.robot), None)
+            out.append((target, top, other))
+        return out
+
+    def _rank(self, target: int, where: tuple[tuple[int, tuple[float, float]], ...],
+              centres: dict[int, tuple[float, float]]) -> list[int]:
+        key = (target, where)
         ranked = self._ranked.get(key)
         if ranked is None:
             centre = centres.get(target)
@@ -254,10 +275,7 @@ class Ready:
                 ranked = sorted(rows, key=lambda i: (laws.distance((self.claims[i].x, self.claims[i].y), centre),
                                                      self.claims[i].robot, i))
             self._ranked[key] = ranked
-        for i in ranked:
-            if self.claims[i].robot != robot:
-                return self.claims[i]
-        return None
+        return ranked
 
 
 class ClaimBatch:

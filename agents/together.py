@@ -27,12 +27,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from agents import const, laws
+from agents import const, keys, laws
 from agents.agent import Outbox
-from agents.controllers import Observation, PaperController, Plan, Range
-from agents.messages import Frame, Pose, WheelCommand
+from agents.controllers import Decision, Observation, PaperController, Plan, Range
+from agents.messages import Frame, GBest, Pose, WheelCommand
 from agents.node import decode_shared
-from agents.runtime import Drops, Output
+from agents.runtime import Drops, Output, Put
 from agents.sharing import Ready
 from agents.vecpaper import PaperBatch
 
@@ -61,8 +61,14 @@ class StepGroup:
         self.sight = members[0].core.sight
         self.alike = all(m.cfg.limits == cfg.limits and m.core.sight is self.sight for m in members)
         self.arena = (cfg.limits.width, cfg.limits.height)
+        self.v_max = members[0].core.cfg.controller.v_max
+        self.cmd_keys = [keys.cmd_key(m.robot) for m in members]
         self.centres: dict[int, tuple[float, float]] = {}
         self.now = (-1, -1, 0.0)  # the (epoch, seq, stamp) of the frame the members take
+        # The last Ready.picks made, with the batch and centres it was made for (held, so
+        # `is` on them is sound): the members mostly share both
+        self._picked: tuple[Ready, dict[int, tuple[float, float]], list[tuple[int, GBest | None, GBest | None]]] \
+            | None = None
 
     def frame(self, node: AgentNode, key: str, payload: bytes) -> list[Output]:
         # A new frame, or this one again for an agent that has answered it (a replay):
@@ -106,9 +112,25 @@ class StepGroup:
         if plain:
             self._plan_plain(plain, rows, obss, waiting[0][1])
         if rows:
-            for (m, frame), d in zip(waiting, self.batch.step(rows, obss), strict=True):
-                outs[id(m)] = m.answer(m.core.act(frame, d))
+            for r, (m, frame), d in zip(rows, waiting, self.batch.step(rows, obss), strict=True):
+                outs[id(m)] = self._send(r, m, frame, d)
         return outs
+
+    def _send(self, r: int, m: AgentNode, frame: Frame, d: Decision) -> list[Output]:
+        """`m.answer(m.core.act(frame, d))`: the claim (before the command) and the command,
+        without the Outbox between them and with each robot's command key spelled once."""
+        core, claim = m.core, d.claim
+        puts: list[Output] = []
+        if claim is not None:
+            claim = GBest(claim.target, claim.robot, claim.fitness, claim.x, claim.y, claim.stamp, frame.seq)
+            core.gbest[claim.target] = claim  # as AgentCore.act: the step rule keys on its step
+            core.provisional.discard(claim.target)
+            puts.append(Put(keys.gbest_key(claim.target), claim.encode()))
+        left, right = laws.clamp_wheels(d.left, d.right, self.v_max)
+        core.steps += 1
+        cmd = WheelCommand(m.robot, frame.seq, left, right)
+        puts.append(Put(self.cmd_keys[r], cmd.encode(), cmd))
+        return puts
 
     def _plan_plain(self, plain: list[tuple[int, AgentNode, Pose]], rows: list[int],
                     obss: list[Observation | Plan], frame: Frame) -> None:
@@ -151,7 +173,11 @@ class StepGroup:
             m.edge.seq = frame.seq
             return
         m.edge.count_batch(ready, frame, delay_sum)  # _check_all saw the batch whole and on time
-        if not m.core.on_batch(ready):
+        centres = m.core.centres  # the last frame's, as AgentNode.accept has them: mostly one dict for all
+        picked = self._picked
+        if picked is None or picked[0] is not ready or picked[1] is not centres:
+            picked = self._picked = (ready, centres, ready.picks(centres))
+        if not m.core.on_batch(ready, picked[2]):
             for claim in ready.others(m.robot):
                 m._take(claim)
 

@@ -262,16 +262,15 @@ class WorldNode(Survival, NodeBase):
         return puts
 
     def _step_puts(self, k: int) -> list[Output]:
-        """What step k puts: the radios' sensor reports, then the camera's frame."""
-        a = self.arena
-        puts: list[Output] = [Put(key, (r := self._report(i)).encode(), r) for i, key in enumerate(self.sensors_keys)]
+        """What step k puts: the radios' sensor reports, then the camera's frame. The reflex
+        runs only on a fresh command (agents/messages.py), as in the body."""
+        a, latest, applied = self.arena, self.latest, self.applied
+        puts: list[Output] = []
+        for i, (key, bits) in enumerate(zip(self.sensors_keys, a.sensors.tolist(), strict=True)):
+            got = latest.get(i)
+            r = SensorReport(i, bits, bits != 0 and i in applied, got[0].seq if got else 0, a.t)
+            puts.append(Put(key, r.encode(), r))
         return [*puts, Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
-
-    def _report(self, i: int) -> SensorReport:
-        # The reflex runs only on a fresh command (agents/messages.py), as in the body.
-        bits = int(self.arena.sensors[i])
-        got = self.latest.get(i)
-        return SensorReport(i, bits, bits != 0 and i in self.applied, got[0].seq if got else 0, self.arena.t)
 
     def _over(self) -> bool:
         if self.arena.t >= self.sc.time_limit - 1e-9:
