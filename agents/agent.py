@@ -84,7 +84,7 @@ class AgentCore:
             self.gbest[msg.target] = msg
             self.provisional.discard(msg.target)
 
-    def on_batch(self, ready: Ready, picks: list[tuple[int, GBest | None, GBest | None]] | None = None) -> bool:
+    def on_batch(self, ready: Ready, picks: list[tuple[int, GBest, GBest | None]] | None = None) -> bool:
         """A frame's claims from the others all at once (agents.sharing.Ready), taking
         the best as `on_gbest` one by one would end on; False, and nothing taken, when
         that shortcut might differ (a provisional or future claim, one the frames refuse).
@@ -96,7 +96,7 @@ class AgentCore:
             return False
         gbest, robot = self.gbest, self.robot
         for target, top, other in ready.picks(self.centres) if picks is None else picks:
-            best = top if top is None or top.robot != robot else other
+            best = top if top.robot != robot else other
             if best is not None and self._better(best, gbest.get(target)):
                 gbest[target] = best
         return True

@@ -248,18 +248,13 @@ class Ready:
                 return self.claims[i]
         return None
 
-    def picks(self, centres: dict[int, tuple[float, float]]) -> list[tuple[int, GBest | None, GBest | None]]:
+    def picks(self, centres: dict[int, tuple[float, float]]) -> list[tuple[int, GBest, GBest | None]]:
         """Per target (ascending): the claim `best` gives every robot but the top claim's
-        own, and the one it gives that robot (the first from another robot), so each
-        agent of a process takes its best without ranking again."""
-        key = tuple(sorted(centres.items()))
-        out: list[tuple[int, GBest | None, GBest | None]] = []
+        own, and the one it gives that robot, so a process's agents need not rank again."""
+        key, out = tuple(sorted(centres.items())), []
         for target in self.targets:
-            ranked = self._rank(target, key, centres)
-            top = self.claims[ranked[0]] if ranked else None
-            other = None if top is None else next(
-                (self.claims[i] for i in ranked if self.claims[i].robot != top.robot), None)
-            out.append((target, top, other))
+            ranked = [self.claims[i] for i in self._rank(target, key, centres)]  # never empty: a claim named it
+            out.append((target, ranked[0], next((c for c in ranked if c.robot != ranked[0].robot), None)))
         return out
 
     def _rank(self, target: int, where: tuple[tuple[int, tuple[float, float]], ...],

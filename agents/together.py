@@ -67,7 +67,7 @@ class StepGroup:
         self.now = (-1, -1, 0.0)  # the (epoch, seq, stamp) of the frame the members take
         # The last Ready.picks made, with the batch and centres it was made for (held, so
         # `is` on them is sound): the members mostly share both
-        self._picked: tuple[Ready, dict[int, tuple[float, float]], list[tuple[int, GBest | None, GBest | None]]] \
+        self._picked: tuple[Ready, dict[int, tuple[float, float]], list[tuple[int, GBest, GBest | None]]] \
             | None = None
 
     def frame(self, node: AgentNode, key: str, payload: bytes) -> list[Output]:

@@ -25,7 +25,7 @@ def test_picks_give_each_robot_what_best_gives_it():
         assert [t for t, _, _ in picks] == ready.targets
         for robot in range(7):
             for target, top, other in picks:
-                got = top if top is None or top.robot != robot else other
+                got = top if top.robot != robot else other
                 want = ready.best(target, centres, robot)
                 assert got is want, (claims, centres, robot, target)
                 checked["none" if want is None else "top" if want is top else "other"] += 1
