@@ -145,8 +145,10 @@ def parts(n: int) -> dict[str, float]:
     """CPU ms per step of an in-process run (world/local.py, LOCAL_STEPS[n] steps, set-up
     and first steps included) by where it goes, each part timed by wrapping its calls
     (so a little high): the hosted agents' answers to frames (of which the controllers'
-    batch, of which its arrays), agents alone (of which their controllers), the frame
-    view's neighbour query, each agent's sensor report, the world's step and puts."""
+    batch, of which its arrays; the group's claim intake, observations and plans), agents
+    alone (of which their controllers; `act` and `answer`), the frame view's neighbour
+    query, each agent's sensor report, the world's commands (of which its `_advance`:
+    its step and puts)."""
     import agents.node
     import agents.together
     import agents.vecpaper
