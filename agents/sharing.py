@@ -243,7 +243,23 @@ class Ready:
     def best(self, target: int, centres: dict[int, tuple[float, float]], robot: int) -> GBest | None:
         """The claim for `target` from a robot other than `robot` that taking them one by
         one in order ends on: the least by `AgentCore._better`'s measure, the first of equals."""
-        key = (target, tuple(sorted(centres.items())))
+        for i in self._rank(target, tuple(sorted(centres.items())), centres):
+            if self.claims[i].robot != robot:
+                return self.claims[i]
+        return None
+
+    def picks(self, centres: dict[int, tuple[float, float]]) -> list[tuple[int, GBest, GBest | None]]:
+        """Per target (ascending): the claim `best` gives every robot but the top claim's
+        own, and the one it gives that robot, so a process's agents need not rank again."""
+        key, out = tuple(sorted(centres.items())), []
+        for target in self.targets:
+            ranked = [self.claims[i] for i in self._rank(target, key, centres)]  # never empty: a claim named it
+            out.append((target, ranked[0], next((c for c in ranked if c.robot != ranked[0].robot), None)))
+        return out
+
+    def _rank(self, target: int, where: tuple[tuple[int, tuple[float, float]], ...],
+              centres: dict[int, tuple[float, float]]) -> list[int]:
+        key = (target, where)
         ranked = self._ranked.get(key)
         if ranked is None:
             centre = centres.get(target)
@@ -254,10 +270,7 @@ class Ready:
                 ranked = sorted(rows, key=lambda i: (laws.distance((self.claims[i].x, self.claims[i].y), centre),
                                                      self.claims[i].robot, i))
             self._ranked[key] = ranked
-        for i in ranked:
-            if self.claims[i].robot != robot:
-                return self.claims[i]
-        return None
+        return ranked
 
 
 class ClaimBatch:

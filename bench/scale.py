@@ -145,8 +145,10 @@ def parts(n: int) -> dict[str, float]:
     """CPU ms per step of an in-process run (world/local.py, LOCAL_STEPS[n] steps, set-up
     and first steps included) by where it goes, each part timed by wrapping its calls
     (so a little high): the hosted agents' answers to frames (of which the controllers'
-    batch, of which its arrays), agents alone (of which their controllers), the frame
-    view's neighbour query, each agent's sensor report, the world's step and puts."""
+    batch, of which its arrays; the group's claim intake, observations and plans), agents
+    alone (of which their controllers; `act` and `answer`), the frame view's neighbour
+    query, each agent's sensor report, the world's commands (of which its `_advance`:
+    its step and puts)."""
     import agents.node
     import agents.together
     import agents.vecpaper
@@ -161,7 +163,12 @@ def parts(n: int) -> dict[str, float]:
              (agents.vecpaper.PaperBatch, "_draw_and_finish", "batch_arrays_ms"),
              (agents.node.AgentNode, "_sensors", "sensors_ms"), (AgentCore, "on_frame", "alone_frame_ms"),
              (world.sim.Arena, "step", "arena_step_ms"), (world.core.WorldNode, "_step_puts", "world_puts_ms"),
-             (PaperController, "step", "controllers_alone_ms"), (FrameView, "_neighbours", "neighbours_ms")]
+             (PaperController, "step", "controllers_alone_ms"), (FrameView, "_neighbours", "neighbours_ms"),
+             (agents.together.StepGroup, "_accept", "group_accept_ms"),
+             (agents.together.StepGroup, "_observe", "group_observe_ms"),
+             (agents.together.StepGroup, "_plan_plain", "group_plan_ms"),
+             (AgentCore, "act", "act_ms"), (agents.node.AgentNode, "answer", "answer_ms"),
+             (world.core.WorldNode, "_cmd", "world_cmd_ms"), (world.core.WorldNode, "_advance", "world_advance_ms")]
 
     def timed(f: Any, label: str) -> Any:
         def g(*a: Any) -> Any:
