@@ -36,6 +36,7 @@ from agents.config import ZenohConfig
 from agents.messages import GBest, Stats, WheelCommand
 from swarm import secure
 from swarm.launch import free_port, host_port, swarm_cmd
+from world.scenario import load_scenario
 
 
 def _complete(s: dict, robots: int = 6) -> None:
@@ -208,37 +209,57 @@ def test_pose_source_restarted_mid_run(fleet, tmp_path):
     assert "robots reached" in up_out, f"swarm up did not print the run's summary: {up_out[-500:]}"
 
 
+# A burst of forged claims after every frame, for as long as the run lasts. Paced by the frames,
+# not the wall clock: at 50 claims every 50 ms of wall a loaded machine's slower steps each took
+# more of the flood (127 CPU s at load 11, and the run outlived its 120 s), nearly all of it the
+# agents checking claims (~0.4 ms each at load 20). 25 a step is the old 1000 a second at 40
+# steps a second. The target is nearer home than paper-1's (all reached at 21.4 s simulated
+# instead of 28.1, seed 5, in-process), and the claims are at its centre.
+FLOOD_PER_FRAME = 25
+FLOOD_TARGET = (100.0, 80.0)  # cm
 FLOOD = r"""
-import sys, time
+import queue, sys, time
+from agents import keys
 from agents.bus import open_session
 from agents.config import ZenohConfig
 from agents.messages import GBest
 from swarm.secure import password_for
-endpoint, creds, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+endpoint, creds, seconds, per_frame = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
+tx, ty = float(sys.argv[5]), float(sys.argv[6])
 s = open_session(ZenohConfig(mode="client", connect=(endpoint,), user="robot5",
                              password=password_for(creds, "robot5")))
+frames = queue.SimpleQueue()
 try:
+    _sub = s.declare_subscriber(keys.FRAME, lambda _sample: frames.put(None))
     end, n = time.monotonic() + seconds, 0
     while time.monotonic() < end:
-        for i in range(50):
+        try:
+            frames.get(timeout=0.5)
+        except queue.Empty:
+            continue
+        for _ in range(per_frame):
             # Consistent fitness at the target's centre, for robots that were never there,
             # at stamps now and in the future.
-            s.put("swarm/gbest/0", GBest(0, n % 6, 0.0, 160.0, 110.0, (n % 500) * 0.04, n % 500).encode())
+            s.put(keys.gbest_key(0), GBest(0, n % 6, 0.0, tx, ty, (n % 500) * 0.04, n % 500).encode())
             n += 1
-        s.put("swarm/cmd/0", b"\x00")  # robot 5's credentials: refused by the router
-        time.sleep(0.05)
+        s.put(keys.cmd_key(0), b"\x00")  # robot 5's credentials: refused by the router
 finally:
     s.close()
 """
 
 
-@pytest.mark.heavy(140)  # CPU s, children included (bench/suite_cpu.py)
+@pytest.mark.heavy(60)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path):
-    site = write_site(tmp_path)
+    near = tmp_path / "paper-1-near.toml"
+    near.write_text(PAPER1.read_text().replace("x = 160.0", f"x = {FLOOD_TARGET[0]}", 1)
+                    .replace("y = 110.0", f"y = {FLOOD_TARGET[1]}", 1))
+    assert load_scenario(near).targets[0].x == FLOOD_TARGET[0]
+    site = write_site(tmp_path, scenario=near)
     run_dir = start_up(fleet, site)
     st = state(run_dir)
     assert st
-    fleet.start("flood", [sys.executable, "-c", FLOOD, st["connect"], str(tmp_path / "credentials.txt"), "600"])
+    fleet.start("flood", [sys.executable, "-c", FLOOD, st["connect"], str(tmp_path / "credentials.txt"), "600",
+                          str(FLOOD_PER_FRAME), *map(str, FLOOD_TARGET)])
     with session_for(operator(site)) as s:
         w = Watch(s)
         wait_for(lambda: w.stamp > 5.0, 60, "5 s simulated")
@@ -247,6 +268,7 @@ def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path)
             m = Stats.decode(payload)
             refused[m.process] = m.figures.get("claims_rejected", 0)
     assert wait_done(fleet) == 0, dump_logs(fleet)
+    assert fleet.children["flood"].proc.poll() is None, "the flood ended before the run: " + dump_logs(fleet)
     fleet.stop(["flood"])
     _complete(summary(run_dir))
     assert len(refused) == 6 and all(v > 0 for v in refused.values()), refused
