@@ -4,10 +4,12 @@ APT_PKGS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev pkg-co
 
 .PHONY: demo test lint venv toolchain firmware bench clean
 
+# uv (from PyPI, into the venv) installs what pip would, the same versions, with less CPU:
+# parallel downloads and the bytecode compiled on every core (docs/benchmarks.md, suite).
 .venv/.installed: pyproject.toml
 	python3 -m venv .venv
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q uv
+	$(PY) -m uv pip install -q --python $(PY) --compile-bytecode -e '.[dev]'
 	touch $@
 
 venv: .venv/.installed
@@ -35,11 +37,13 @@ demo: venv
 
 # Two pytest workers (pytest-xdist), one per core: every multi-process test has its own
 # ports and children. JOBS=0 runs the suite in one process.
+# PYTHONDONTWRITEBYTECODE (set on some machines, this one among them) would make each of the
+# processes the suite starts compile the project's modules anew: ~0.1 CPU s an agent start.
 JOBS ?= 2
 test: venv toolchain
 	$(PY) -m ruff check .
 	$(PY) -m mypy
-	$(PY) -m pytest $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
 
 # Benchmarks are run by hand on an idle machine (docs/benchmarks.md says which
 # command gives each table); this lists them rather than running all for an hour.
