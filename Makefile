@@ -40,10 +40,11 @@ demo: venv
 # PYTHONDONTWRITEBYTECODE (set on some machines, this one among them) would make each of the
 # processes the suite starts compile the project's modules anew: ~0.1 CPU s an agent start.
 JOBS ?= 2
+# mypy runs beside pytest (tests/conftest.py, --mypy-beside): its report is in pytest's summary
+# and a type error fails the run.
 test: venv toolchain
 	$(PY) -m ruff check .
-	$(PY) -m mypy
-	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest --mypy-beside $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
 
 # Benchmarks are run by hand on an idle machine (docs/benchmarks.md says which
 # command gives each table); this lists them rather than running all for an hour.

@@ -248,7 +248,7 @@ finally:
 """
 
 
-@pytest.mark.heavy(60)  # CPU s, children included (bench/suite_cpu.py)
+@pytest.mark.heavy(24)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path):
     near = tmp_path / "paper-1-near.toml"
     near.write_text(PAPER1.read_text().replace("x = 160.0", f"x = {FLOOD_TARGET[0]}", 1)
