@@ -15,11 +15,12 @@ import importlib
 import importlib.util
 import sys
 from functools import cache
-from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
+    from importlib.metadata import EntryPoints
+
     from agents.config import ControllerConfig
     from agents.protocol import Controller, ControllerClass
 
@@ -32,6 +33,14 @@ ENTRY_POINT_GROUP = "pso_swarm.controllers"
 
 class ControllerNotFound(ValueError):
     """A controller name that names nothing loadable; the text says why."""
+
+
+def entry_points(group: str) -> EntryPoints:
+    """importlib.metadata's, imported when a name is not a shipped one: at the top it cost
+    every process ~0.1 CPU s of start-up (docs/benchmarks.md, suite section)."""
+    from importlib.metadata import entry_points as installed
+
+    return installed(group=group)
 
 
 def names() -> tuple[str, ...]:

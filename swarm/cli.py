@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from importlib.metadata import PackageNotFoundError, version
+from collections.abc import Sequence
+from typing import Any
 
 from agents.config import ConfigError
 from swarm import subcommands
@@ -24,16 +25,30 @@ EPILOG = "Every subcommand has its own --help. Docs: README.md, docs/scenarios.m
 
 
 def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
         return version("pso-swarm")
     except PackageNotFoundError:  # run from a source tree that was never installed
         return "unknown"
 
 
+class _Version(argparse.Action):
+    """--version, looked up only when asked: reading the installed metadata cost every
+    process ~0.1 CPU s at start-up (docs/benchmarks.md, suite section)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kw: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="show the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(f"{parser.prog} {_version()}")  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm", description=DESCRIPTION, epilog=EPILOG)
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     subcommands.run(sub)
     subcommands.tool(sub)
