@@ -17,9 +17,14 @@ RUNS = [
     ("paper-5-moving-target", "paper", 1),
     ("paper-5-moving-target", "improved", 1),
 ]
+# paper-5 improved: 2093 steps at ~19 ms a step of the improved controller, 40 CPU s in-process
+# (5 for the paper controller). Unmarked, it came last in its worker's slice and ran alone.
+HEAVY = {("paper-5-moving-target", "improved"): 45}  # CPU s, children included (bench/suite_cpu.py)
 
 
-@pytest.mark.parametrize(("name", "controller", "seed"), RUNS, ids=[f"{n}-{c}" for n, c, _ in RUNS])
+@pytest.mark.parametrize(("name", "controller", "seed"), [
+    pytest.param(n, c, s, id=f"{n}-{c}", marks=[pytest.mark.heavy(HEAVY[n, c])] if (n, c) in HEAVY else [])
+    for n, c, s in RUNS])
 def test_every_robot_reaches_with_no_obstacle_collision(tmp_path, pictures, name, controller, seed):
     scenario = tmp_path / f"{name}.toml"
     text = (SCENARIOS / f"{name}.toml").read_text()
