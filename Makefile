@@ -40,11 +40,13 @@ demo: venv
 # PYTHONDONTWRITEBYTECODE (set on some machines, this one among them) would make each of the
 # processes the suite starts compile the project's modules anew: ~0.1 CPU s an agent start.
 JOBS ?= 2
-# mypy runs beside pytest (tests/conftest.py, --mypy-beside): its report is in pytest's summary
-# and a type error fails the run.
+# mypy (~30 CPU s cold, one core) runs beside pytest, whose two workers leave part of a core idle
+# as their runs wait on each other; its report follows pytest's, and either failing fails the target.
 test: venv toolchain
 	$(PY) -m ruff check .
-	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest --mypy-beside $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal)
+	@$(PY) -m mypy > .venv/mypy.log 2>&1 & mypy=$$!; \
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest $(if $(filter 0,$(JOBS)),,-n $(JOBS) --dist worksteal); tests=$$?; \
+	wait $$mypy; types=$$?; echo "mypy (beside the tests):"; cat .venv/mypy.log; [ $$tests = 0 ] && [ $$types = 0 ]
 
 # Benchmarks are run by hand on an idle machine (docs/benchmarks.md says which
 # command gives each table); this lists them rather than running all for an hour.

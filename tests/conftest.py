@@ -4,14 +4,10 @@ children in their own process groups, every one reaped."""
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
 
 import pytest
 
@@ -61,7 +57,7 @@ def client(router: str):
 def _children() -> list[int]:
     me, kids = os.getpid(), []
     for d in Path("/proc").iterdir():
-        if d.name.isdigit() and (_mypy is None or int(d.name) != _mypy[0].pid):
+        if d.name.isdigit():
             try:
                 stat = (d / "stat").read_text()
             except OSError:
@@ -92,39 +88,6 @@ def _no_leftover_threads():
             break
         time.sleep(0.01)
     assert not left, f"test left threads running: {[t.name for t in left]}"
-
-
-# `make test` runs mypy beside the tests (--mypy-beside): ~30 CPU s on one core, cold, while the
-# two workers leave part of the other idle as their runs wait on each other. Its report is in
-# pytest's summary and a type error fails the run.
-_mypy: tuple[subprocess.Popen[bytes], IO[str]] | None = None
-
-
-def pytest_addoption(parser: pytest.Parser) -> None:
-    parser.addoption("--mypy-beside", action="store_true", help="run mypy (pyproject's config) beside the tests")
-
-
-def pytest_configure(config: pytest.Config) -> None:
-    global _mypy
-    if config.getoption("--mypy-beside") and not hasattr(config, "workerinput"):  # the controller only
-        log = tempfile.TemporaryFile("w+")  # noqa: SIM115 (read and closed in the summary)
-        _mypy = subprocess.Popen([sys.executable, "-m", "mypy"], cwd=config.rootpath, stdout=log,
-                                 stderr=subprocess.STDOUT), log
-
-
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if _mypy is not None and _mypy[0].wait() != 0:
-        session.exitstatus = pytest.ExitCode.TESTS_FAILED
-
-
-def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, exitstatus: int,
-                            config: pytest.Config) -> None:
-    if _mypy is not None:
-        proc, log = _mypy
-        log.seek(0)
-        terminalreporter.section(f"mypy (beside the tests): exit {proc.wait()}")
-        terminalreporter.write(log.read())
-        log.close()
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
