@@ -11,7 +11,10 @@ import numpy as np
 
 WINDOW = 8.0  # s of ranges kept per target
 DECAY = 3.0  # s, older ranges weigh exp(-age/DECAY): a moving target's past is less sure
-MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted
+MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted without more
+MIN_SPREAD_MIRROR = 0.3  # cm RMS: below it the samples are a line, whatever they fit
+MIRROR_RESIDUAL = 1.0  # cm RMS the mirror image of a still fit must miss by to rule it out
+MIRROR_NEAR = 2.0  # cm: a mirror image this near the fit places the target as well
 MAX_RESIDUAL = 1.5  # cm RMS of a trusted fit
 STILL_RESIDUAL = 0.3  # cm RMS: ranges that fit a still target this well are one
 
@@ -37,8 +40,10 @@ class TargetFit:
             return None
         tau, pts, d = s[:, 0] - now, s[:, 1:3], s[:, 3]
         w = np.exp(np.minimum(tau, 0.0) / DECAY)
-        centred = (pts - np.average(pts, axis=0, weights=w)) * np.sqrt(w)[:, None]
-        if self.state is None and np.linalg.svd(centred, compute_uv=False)[-1] / math.sqrt(w.sum()) < MIN_SPREAD:
+        mean = np.average(pts, axis=0, weights=w)
+        _, sv, axes = np.linalg.svd((pts - mean) * np.sqrt(w)[:, None], full_matrices=False)
+        spread = sv[-1] / math.sqrt(w.sum())
+        if self.state is None and spread < MIN_SPREAD_MIRROR:
             # All ranges along one line: the target could be on either side. Once it has
             # been placed, ranges along a line only refine the fit from the side it is on.
             return None
@@ -47,6 +52,8 @@ class TargetFit:
         # noise and, led by seconds, swing the aim about. Only when the ranges do not
         # fit a still target is its velocity estimated.
         x, rms = _gauss_newton(np.array([start[0], start[1], 0.0, 0.0]), tau, pts, d, w, moving=False)
+        if self.state is None and spread < MIN_SPREAD and not _one_side(x, rms, mean, axes[0], pts, d, w):
+            return None
         if rms > STILL_RESIDUAL:
             x, rms = _gauss_newton(start, tau, pts, d, w, moving=True)
         if rms > MAX_RESIDUAL:
@@ -66,6 +73,22 @@ class TargetFit:
         a = 2 * (pts - mean_p)
         c = np.linalg.lstsq(a * np.sqrt(w)[:, None], (q - mean_q) * np.sqrt(w), rcond=None)[0]
         return np.array([c[0], c[1], 0.0, 0.0])
+
+
+def _one_side(x: np.ndarray, rms: float, mean: np.ndarray, axis: np.ndarray, pts: np.ndarray,
+              d: np.ndarray, w: np.ndarray) -> bool:
+    """Whether ranges spread too little for MIN_SPREAD still rule out the fit's mirror
+    image across their main line (a robot dithering at a door never spreads them 2 cm,
+    though they place the target exactly): the fit fits and its mirror does not, or
+    lies so near it (the target along that line) that which of the two is moot."""
+    if rms > STILL_RESIDUAL:
+        return False
+    rel = x[:2] - mean
+    mirror = mean + 2 * (rel @ axis) * axis - rel
+    if math.dist(mirror, x[:2]) < MIRROR_NEAR:
+        return True
+    resid = np.hypot(*(pts - mirror).T) - d
+    return math.sqrt(float(np.average(resid**2, weights=w))) > MIRROR_RESIDUAL
 
 
 def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray, w: np.ndarray,
