@@ -30,7 +30,7 @@ from agents.laws import Vec
 from agents.mapping import Planner
 from agents.messages import GBest, Pose
 from agents.protocol import STOP, Decision, Observation
-from agents.rangefit import TargetFit, apart, chord
+from agents.rangefit import TargetFit
 from agents.safety import filter_command
 from agents.steering import Drift, ObstacleMemory, free_heading, sensed_points, settle
 
@@ -38,6 +38,7 @@ MAX_LEAD = 6.0  # s, furthest ahead a moving target is led
 SAFE_GAP = ROBOT_DIAMETER + SENSOR_RANGE + 0.5  # cm between centres: the other robot stays out of our sensors
 HORIZON = 1.5  # s ahead that robot courses are checked
 SLOT_NEAR = 40.0  # cm from the area's edge where a robot starts picking its own spot in it
+SEARCH_RUN = 3.0  # cm of straight run whose range change gives the target's angle
 SETTLE_GAP = ROBOT_DIAMETER + 2.0  # cm between centres kept near and inside a target area, where robots crowd
 MEMORY_KEEP = 20.0  # s a sensed point stays in the short look ahead
 MEMORY_POINTS = 300  # points at most in it, so a robot stuck by a wall costs no more per step
@@ -118,25 +119,23 @@ class ImprovedController:
         self.detour_until = -1.0  # s: stepping aside to the right until then
 
     def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
-        """Where to go while the ranges cannot place the target yet. Over a straight
+        """Where to go while the ranges cannot place the target yet. Along a straight
         run, how fast the range shrinks gives the angle between our course and the
-        target's bearing, up to its side. The run before it (another chord) gives a
-        second such pair: the bearing both agree on is the target's, so a robot that
-        turned to the wrong side turns to the right one instead of guessing again.
-        Either way the turns spread our samples and the fit takes over."""
-        first = chord(fit.samples, len(fit.samples) - 1)
-        if first is None:
-            return theta
-        course, off, j = first
-        pair = (laws.wrap(course + off), laws.wrap(course - off))
-        earlier = chord(fit.samples, j)
-        if earlier is not None:
-            before = (earlier[0] + earlier[1], earlier[0] - earlier[1])
-            pair = (pair[1], pair[0]) if apart(pair[1], before) < apart(pair[0], before) else pair
-        for h in pair:
-            if not self.memory.blocked(p, h, self.cfg.lookahead):
-                return h
-        return laws.wrap(course + math.pi)
+        target's bearing, up to its side: turn by it, to the side that is free. Either
+        way the turn spreads our samples and the fit takes over."""
+        t0, x0, y0, d0 = fit.samples[-1]
+        for t1, x1, y1, d1 in reversed(fit.samples[:-1]):
+            run = math.hypot(x0 - x1, y0 - y1)
+            if run >= SEARCH_RUN:
+                course = math.atan2(y0 - y1, x0 - x1)
+                off = math.acos(max(-1.0, min(1.0, (d1 - d0) / run)))
+                for h in (course + off, course - off):
+                    if not self.memory.blocked(p, h, self.cfg.lookahead):
+                        return laws.wrap(h)
+                return laws.wrap(course + math.pi)
+            if t0 - t1 > 2.0:
+                break
+        return theta
 
     def _movers(self, obs: Observation) -> list[tuple[Vec, Vec]]:
         """(position, velocity) of every robot in sight, velocity from its last two poses."""

@@ -9,8 +9,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.laws import wrap
-
 WINDOW = 8.0  # s of ranges kept per target
 DECAY = 3.0  # s, older ranges weigh exp(-age/DECAY): a moving target's past is less sure
 MIN_SPREAD = 2.0  # cm RMS across the weakest direction before a fit is trusted without more
@@ -18,7 +16,6 @@ MIN_SPREAD_MIRROR = 0.3  # cm RMS: below it the samples are a line, whatever the
 MIRROR_RESIDUAL = 1.0  # cm RMS the mirror image of a still fit must miss by to rule it out
 MIRROR_NEAR = 2.0  # cm: a mirror image this near the fit places the target as well
 MAX_RESIDUAL = 1.5  # cm RMS of a trusted fit
-SEARCH_RUN = 3.0  # cm of straight run whose range change gives the target's angle
 STILL_RESIDUAL = 0.3  # cm RMS: ranges that fit a still target this well are one
 
 
@@ -114,23 +111,3 @@ def _gauss_newton(x: np.ndarray, tau: np.ndarray, pts: np.ndarray, d: np.ndarray
             break
     resid = np.hypot(*(pts - (x[:2] + tau[:, None] * x[2:])).T) - d
     return x, math.sqrt(float(np.average(resid**2, weights=w)))
-
-
-def chord(samples: list[tuple[float, float, float, float]], end: int) -> tuple[float, float, int] | None:
-    """(course, angle off the target's bearing, index of its start) of the chord that
-    ends at sample `end` and spans SEARCH_RUN, from at most 2 s before it; None if none.
-    For a far target the range shrinks by the chord times the cosine of that angle."""
-    _, x0, y0, d0 = samples[end]
-    for i in range(end - 1, -1, -1):
-        t1, x1, y1, d1 = samples[i]
-        run = math.hypot(x0 - x1, y0 - y1)
-        if run >= SEARCH_RUN:
-            return math.atan2(y0 - y1, x0 - x1), math.acos(max(-1.0, min(1.0, (d1 - d0) / run))), i
-        if samples[end][0] - t1 > 2.0:
-            break
-    return None
-
-
-def apart(h: float, headings: tuple[float, float]) -> float:
-    """rad from heading h to the nearest of two headings."""
-    return min(abs(wrap(h - b)) for b in headings)

@@ -43,36 +43,3 @@ def test_a_thin_spread_whose_mirror_fits_too_places_nothing():
         p = (80 + 0.2 * k, 100 + float(rng.uniform(-0.7, 0.7)))
         fit.add(k * 0.04, p[0], p[1], math.dist(p, target))
     assert fit.solve(8.0) is None
-
-
-def _controller():
-    from agents.config import ControllerConfig
-    from agents.improved import ImprovedController
-
-    return ImprovedController(ControllerConfig(name="improved"), np.random.default_rng(0))
-
-
-def test_a_robot_that_turned_to_the_wrong_side_turns_to_the_target_not_further_away():
-    """A straight run gives the target's bearing up to a side. Having turned to the
-    wrong one, the next run says it is twice as far off: of the two bearings it gives,
-    the one the first run also gave is the target's (the other turns further away)."""
-    from agents import laws
-
-    target = (200 * math.cos(-0.5), 200 * math.sin(-0.5))  # 0.5 rad right of the first course
-    fit, t, p = TargetFit(), 0.0, (0.0, 0.0)
-    for course in (0.0, 0.5):  # first along +x, then turned to the left: the wrong side
-        for _ in range(10):
-            fit.add(t, p[0], p[1], math.dist(p, target))
-            p = (p[0] + 0.4 * math.cos(course), p[1] + 0.4 * math.sin(course))
-            t += 0.04
-    fit.add(t, p[0], p[1], math.dist(p, target))
-    heading = _controller()._search(fit, p, 0.5)
-    assert abs(laws.wrap(heading - math.atan2(target[1] - p[1], target[0] - p[0]))) < 0.1
-
-
-def test_the_first_run_alone_still_picks_a_side():
-    fit = TargetFit()
-    for k in range(12):
-        fit.add(k * 0.04, 0.4 * k, 0.0, math.dist((0.4 * k, 0.0), (0.0, 100.0)))
-    h = _controller()._search(fit, (4.4, 0.0), 0.0)
-    assert abs(abs(h) - math.pi / 2) < 0.15  # the target abeam: either side, a quarter turn
