@@ -1,13 +1,18 @@
-"""A lone robot's first estimate of its target: the range fit's mirror check and the
-search's second chord, each against the case that failed without it."""
+"""A lone robot's first estimate of its target: the range fit's mirror check, against
+the cases that failed without it and the one it must still refuse."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from agents.rangefit import TargetFit
+from world.local import run_local
+from world.scenario import load_scenario
 
 
 def test_ranges_from_a_robot_dithering_in_a_small_box_place_the_target():
@@ -43,3 +48,14 @@ def test_a_thin_spread_whose_mirror_fits_too_places_nothing():
         p = (80 + 0.2 * k, 100 + float(rng.uniform(-0.7, 0.7)))
         fit.add(k * 0.04, p[0], p[1], math.dist(p, target))
     assert fit.solve(8.0) is None
+
+
+def test_a_lone_robot_places_its_target_before_its_ranges_spread_two_centimetres():
+    """lone-small seed 2, in-process lockstep: with the 2 cm rule alone the robot
+    searched until 12.32 s; the mirror check places the target from thinner spreads
+    (10.68 s). The straight-line bound is 8.1 s."""
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "bench" / "lone-small.toml", seed=2)
+    sc = dataclasses.replace(sc, controller=msgspec.structs.replace(sc.controller, name="improved"))
+    summary, _ = run_local(sc)
+    assert summary["all_reached"] and summary["time_to_all_reached_s"] < 11.5
+    assert summary["collisions"] == {"robot_robot": 0, "robot_wall": 0, "robot_obstacle": 0}
