@@ -14,8 +14,8 @@ from agents import const, laws
 from agents.claims import ClaimRules, check_claim, consensus
 from agents.config import AgentConfig
 from agents.controllers import Controller, Decision, Observation, Range, make_controller
+from agents.inbox import Ready
 from agents.messages import Frame, GBest, SensorReport, WheelCommand
-from agents.sharing import Ready
 from agents.sight import SharedSight
 
 PENDING_MAX = 64  # claims held for a frame not yet seen

@@ -12,9 +12,9 @@ from __future__ import annotations
 from agents.agent import shared_sight
 from agents.bus import Stop
 from agents.config import AgentConfig
+from agents.inbox import ClaimBatch
 from agents.node import AgentNode
 from agents.runtime import Drops, Node, calm_gc
-from agents.sharing import ClaimBatch
 from agents.together import StepGroup, can_step_together
 from agents.zrunner import ZenohRunner
 

@@ -19,9 +19,10 @@ from agents import keys
 from agents.agent import AgentCore, Outbox
 from agents.config import AgentConfig
 from agents.const import GBEST_FETCH_TIMEOUT, STATS_PERIOD
+from agents.inbox import ClaimBatch
 from agents.messages import BadMessage, Frame, GBest, Limits, RunEnd, SensorReport, Stats
 from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
-from agents.sharing import ClaimBatch, Edge
+from agents.sharing import Edge
 from agents.sight import SharedSight
 
 if TYPE_CHECKING:

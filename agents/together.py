@@ -30,10 +30,10 @@ from typing import TYPE_CHECKING
 from agents import const, keys, laws
 from agents.agent import Outbox
 from agents.controllers import Decision, Observation, PaperController, Plan, Range
+from agents.inbox import Ready
 from agents.messages import Frame, GBest, Pose, WheelCommand
 from agents.node import decode_shared
 from agents.runtime import Drops, Output, Put
-from agents.sharing import Ready
 from agents.vecpaper import PaperBatch
 
 if TYPE_CHECKING:

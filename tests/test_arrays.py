@@ -84,7 +84,7 @@ def test_others_xy_are_the_others_positions_in_their_order(n):
 def test_a_hosts_delay_sums_at_once_are_each_edges_fold(monkeypatch, k):
     """Ready.delay_sums (a host's edges folded together) against Ready.delay_sum edge by
     edge, to the bit: edges with claims of their own, sums far from zero, blocks of rows."""
-    from agents import sharing
+    from agents import inbox as sharing
     from agents.messages import Frame, GBest
 
     rng = np.random.default_rng(k)

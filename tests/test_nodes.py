@@ -11,11 +11,12 @@ from swarmkit import SCENARIOS
 
 from agents import keys
 from agents.config import AgentConfig, SharingConfig
+from agents.inbox import AHEAD_MAX, HELD_MAX
 from agents.membus import MemoryBus
 from agents.messages import Frame, GBest, Limits, Pose, RunEnd, SensorReport, Target, WheelCommand
 from agents.node import AGENT_FIGURES, AgentNode
 from agents.runtime import Alive, Get, Link, Node, Put, Token
-from agents.sharing import AHEAD_MAX, HELD_MAX, Edge
+from agents.sharing import Edge
 from world.core import WorldNode, WorldOptions
 from world.local import run_local, swarm_bus, swarm_nodes
 from world.scenario import load_scenario

@@ -4,8 +4,8 @@ on seeded batches with repeated claimers, equal distances and targets without a 
 
 import random
 
+from agents.inbox import Ready
 from agents.messages import Frame, GBest
-from agents.sharing import Ready
 
 
 def _batch(rng: random.Random) -> list[GBest]:
