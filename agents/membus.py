@@ -11,6 +11,13 @@ lockstep world's simulated time) while messages flow, as wall time passes over
 Zenoh, so timers fall due mid-run (a vanished token is judged LOSS_CONFIRM after
 it went, not at the run's end). Loss and delay of gBest claims are the agents'
 own edges' (agents/sharing.py), seeded, as in every mode.
+
+A world and the group of agents hosted with it (world/local.py) put a step's sensor
+reports and answer a frame with commands as one item each (`Reports`, `Commands`),
+not a put per robot: in the FIFO where those puts would be, delivered as they would
+be (a tap hears each one, claims reach their hearers), handed to the receiver whole;
+or, when that could differ (a node frozen or killed, a command the world would treat
+apart), put one by one at the head of the FIFO.
 """
 
 from __future__ import annotations
@@ -19,8 +26,23 @@ from collections import deque
 from collections.abc import Callable
 from typing import cast
 
+from agents.messages import WheelCommand
 from agents.messages.codec import HANDED
-from agents.runtime import NEVER, Alive, Get, Handler, Link, Node, Output, Put, Token, hand_replies, matches
+from agents.runtime import (
+    NEVER,
+    Alive,
+    Commands,
+    Get,
+    Handler,
+    Link,
+    Node,
+    Output,
+    Put,
+    Reports,
+    Token,
+    hand_replies,
+    matches,
+)
 
 # key, payload, now: where a recorder or a test listens to every put
 Tap = Callable[[str, bytes, float], None]
@@ -35,9 +57,10 @@ class MemoryBus:
         # bus jumped over are not taken back).
         self.clock = clock
         self._clock_at = clock() if clock is not None else 0.0
-        self.queue: deque[tuple[Node | None, Put | Alive]] = deque()
+        self.queue: deque[tuple[Node | None, Put | Alive | Reports | Commands]] = deque()
         self.tokens: set[str] = set()
         self.puts = 0
+        self.batches = {"whole": 0, "one_by_one": 0}  # Reports and Commands, by how they went
         self.dead: set[int] = set()  # ids of nodes that no longer run (killed or frozen)
         self._owned: dict[int, set[str]] = {}  # node id -> the tokens it declared
         self._handlers: dict[str, list[tuple[Node, Handler]]] = {}  # concrete key -> who hears it
@@ -67,8 +90,8 @@ class MemoryBus:
         is finished (or nothing will ever happen again), then stop them all."""
         while not (until() if until else (not self.queue and all(n.finished for n in self._live()))):
             if self.queue:
-                self._deliver(*self.queue.popleft())
-                if self.clock is not None and (gain := self.clock() - self._clock_at) > 0:
+                if self._deliver(*self.queue.popleft()) is not False and self.clock is not None \
+                        and (gain := self.clock() - self._clock_at) > 0:
                     self.now += gain
                     self._clock_at += gain
                     self._fire()
@@ -133,7 +156,7 @@ class MemoryBus:
     def _apply_many(self, batch: list[tuple[Node, list[Output]]], force: bool = False) -> None:
         """Carry out nodes' outputs in order; their gets are answered after the round's
         puts and tokens, once per selector for every node that asked it."""
-        if len(batch) == 1 and all(type(o) is Put for o in batch[0][1]):  # the common case: puts only
+        if len(batch) == 1 and all(type(o) in _QUEUED for o in batch[0][1]):  # the common case: puts only
             node, outs = batch[0]
             if force or id(node) not in self.dead:
                 self.queue.extend((node, cast(Put, o)) for o in outs)
@@ -144,7 +167,7 @@ class MemoryBus:
                 if id(node) in self.dead and not force:
                     continue
                 for o in outs:
-                    if isinstance(o, Put):
+                    if isinstance(o, Put | Reports | Commands):
                         self.queue.append((node, o))
                     elif isinstance(o, Token):
                         self._token(node, o)
@@ -177,7 +200,10 @@ class MemoryBus:
             hs = self._handlers[key] = [(n, h) for _, n, h in found]
         return hs
 
-    def _deliver(self, sender: Node | None, item: Put | Alive) -> None:
+    def _deliver(self, sender: Node | None, item: Put | Alive | Reports | Commands) -> bool | None:
+        """False when nothing was delivered (a batch whose puts all came from dead nodes)."""
+        if isinstance(item, Reports | Commands):
+            return self._deliver_batch(sender, item)
         if isinstance(item, Put):
             self.puts += 1
             if self.tap is not None:
@@ -188,11 +214,56 @@ class MemoryBus:
             for n, h in self._hearers(key):
                 if id(n) not in dead and (outs := h(key, payload, now)):
                     # Most handlers put nothing (a report, a command taken) or one command
-                    if len(outs) == 1 and type(outs[0]) is Put:
-                        queue.append((n, outs[0]))
+                    if len(outs) == 1 and type(outs[0]) in _QUEUED:
+                        queue.append((n, cast(Put, outs[0])))
                     else:
                         self._apply(n, outs)
         else:
             for n, watches in self._watch:
                 if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):
                     self._apply(n, n.on_alive(item, self.now))
+        return None
+
+    def _deliver_batch(self, sender: Node | None, item: Reports | Commands) -> bool | None:
+        """A step's reports or a frame's commands handed whole, each put tapped (and a
+        claim delivered) in its place; else put one by one, first in the FIFO."""
+        # A frozen agent must not take its report nor send its command; and time the
+        # clock gained unseen (a step after a lockstep timeout) passes after the first put.
+        apart = bool(self.dead) or (self.clock is not None and self.clock() > self._clock_at)
+        if isinstance(item, Reports):
+            if apart:
+                return self._one_by_one([(sender, p) for p in item.puts()])
+            self.batches["whole"] += 1
+            self.puts += len(item.keys)
+            if self.tap is not None:
+                for p in item.puts():
+                    self.tap(p.key, p.payload, self.now)
+            item.to(item)
+            return None
+        if apart or not item.to.takes_whole(item):  # a dead sender's put is dropped here
+            return self._one_by_one([(n, p) for n, p in item.puts() if id(n) not in self.dead])
+        self.batches["whole"] += 1
+        if self.tap is None:
+            self.puts += len(item.keys)
+            for i, p in item.claims.items():
+                self._deliver(item.senders[i], p)
+        else:
+            for n, p in item.puts():
+                if type(p.msg) is WheelCommand:  # the world's, taken below
+                    self.puts += 1
+                    self.tap(p.key, p.payload, self.now)
+                else:
+                    self._deliver(n, p)
+        self._apply(item.to, item.to.take_commands(item, self.now))
+        return None
+
+    def _one_by_one(self, puts: list[tuple[Node | None, Put]]) -> bool | None:
+        """The puts a batch stands for, the first delivered now (as it would have been)."""
+        self.batches["one_by_one"] += 1
+        if not puts:
+            return False
+        self.queue.extendleft(reversed(puts))
+        return self._deliver(*self.queue.popleft())
+
+
+_QUEUED = (Put, Reports, Commands)  # what a node's outputs put in the FIFO

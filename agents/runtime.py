@@ -15,13 +15,13 @@ from __future__ import annotations
 import gc
 import logging
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
 from agents.const import STEP_TOGETHER_MIN
-from agents.messages import BadMessage, Limits
+from agents.messages import BadMessage, Limits, SensorReport, WheelCommand
 
 log = logging.getLogger(__name__)
 M = TypeVar("M")
@@ -72,11 +72,6 @@ class Link:
     up: bool
 
 
-Output = Put | Token | Get
-Handler = Callable[[str, bytes, float], list[Output]]
-NEVER = math.inf
-
-
 class Node(Protocol):
     """What every runner drives. `now` is seconds on the runner's clock."""
 
@@ -114,6 +109,67 @@ class Node(Protocol):
     def stop(self, now: float) -> list[Output]:
         """The last outputs on the way out (final stats, tokens undeclared)."""
         ...
+
+
+class Reports:
+    """Step k's sensor reports of every robot as columns, put by a world whose agents are
+    hosted together in its process (world/local.py wires `to`, the group's intake): the
+    in-memory bus hands them to `to` whole, or, when it cannot (a node frozen or killed),
+    puts them one by one (`puts`), report i `SensorReport(i, bits[i], reflex[i], seq[i],
+    stamp)` on keys[i]. Never made over Zenoh."""
+
+    __slots__ = ("bits", "keys", "reflex", "seq", "stamp", "to")
+
+    def __init__(self, keys: list[str], bits: list[int], reflex: list[bool], seq: list[int], stamp: float,
+                 to: Callable[[Reports], None]) -> None:
+        self.keys, self.bits, self.reflex, self.seq, self.stamp, self.to = keys, bits, reflex, seq, stamp, to
+
+    def puts(self) -> list[Put]:
+        reports = map(SensorReport, range(len(self.keys)), self.bits, self.reflex, self.seq,
+                      [self.stamp] * len(self.keys))
+        return [Put(k, r.encode(), r) for k, r in zip(self.keys, reports, strict=True)]
+
+
+class Taker(Node, Protocol):
+    """Who takes a group's `Commands` whole (world/core.py)."""
+
+    def takes_whole(self, c: Commands) -> bool:
+        """Whether taking them at once does what taking them one by one would."""
+        ...
+
+    def take_commands(self, c: Commands, now: float) -> list[Output]: ...
+
+
+class Commands:
+    """A hosted group's answers to frame `seq` as columns (agents/together.py), for a world
+    in its process (`to`, wired by world/local.py): member i's claim if it made one
+    (`claims[i]`, a put), then its command `WheelCommand(robots[i], seq, left[i],
+    right[i])` on keys[i], sent by senders[i]. The in-memory bus delivers the claims and
+    hands the commands whole when `to.takes_whole`, else puts each in turn (`puts`).
+    Never made over Zenoh."""
+
+    __slots__ = ("claims", "keys", "left", "right", "robots", "senders", "seq", "to")
+
+    def __init__(self, senders: Sequence[Node], keys: list[str], robots: list[int], seq: int, left: list[float],
+                 right: list[float], claims: dict[int, Put], to: Taker) -> None:
+        self.senders, self.keys, self.robots, self.seq = senders, keys, robots, seq
+        self.left, self.right, self.claims, self.to = left, right, claims, to
+
+    def puts(self) -> list[tuple[Node, Put]]:
+        out: list[tuple[Node, Put]] = []
+        claims, seq = self.claims, self.seq
+        for i, (node, key, robot, left, right) in enumerate(zip(self.senders, self.keys, self.robots, self.left,
+                                                                self.right, strict=True)):
+            if i in claims:
+                out.append((node, claims[i]))
+            cmd = WheelCommand(robot, seq, left, right)
+            out.append((node, Put(key, cmd.encode(), cmd)))
+        return out
+
+
+Output = Put | Token | Get | Reports | Commands
+Handler = Callable[[str, bytes, float], list[Output]]
+NEVER = math.inf
 
 
 def matches(expr: str, key: str) -> bool:

@@ -31,9 +31,9 @@ from agents import const, keys, laws
 from agents.agent import Outbox
 from agents.controllers import Decision, Observation, PaperController, Plan, Range
 from agents.inbox import Ready
-from agents.messages import Frame, GBest, Pose, WheelCommand
+from agents.messages import Frame, GBest, Pose, SensorReport, WheelCommand
 from agents.node import decode_shared
-from agents.runtime import Drops, Output, Put
+from agents.runtime import Commands, Drops, Output, Put, Reports, Taker
 from agents.vecpaper import PaperBatch
 
 if TYPE_CHECKING:
@@ -63,6 +63,9 @@ class StepGroup:
         self.arena = (cfg.limits.width, cfg.limits.height)
         self.v_max = members[0].core.cfg.controller.v_max
         self.cmd_keys = [keys.cmd_key(m.robot) for m in members]
+        self.robots = [m.robot for m in members]
+        # In-process, a world that takes the members' commands as one item (world/local.py)
+        self.commands_to: Taker | None = None
         self.centres: dict[int, tuple[float, float]] = {}
         self.now = (-1, -1, 0.0)  # the (epoch, seq, stamp) of the frame the members take
         # The last Ready.picks made, with the batch and centres it was made for (held, so
@@ -70,15 +73,27 @@ class StepGroup:
         self._picked: tuple[Ready, dict[int, tuple[float, float]], list[tuple[int, GBest, GBest | None]]] \
             | None = None
 
+    def sensed(self, reports: Reports) -> None:
+        """A step's sensor reports, report i to the member of robot i (world/local.py wires
+        a world whose robots are the members, in order): what each member's `_sensors`
+        takes from its report. A report of no bits is kept as none: every reader of
+        `AgentCore.sensors` takes the two alike (no bits, no reflex)."""
+        stamp = reports.stamp
+        for m, bits, reflex, seq in zip(self.members, reports.bits, reports.reflex, reports.seq, strict=True):
+            m.core.sensors = SensorReport(m.robot, bits, reflex, seq, stamp) if bits else None
+
     def frame(self, node: AgentNode, key: str, payload: bytes) -> list[Output]:
         # A new frame, or this one again for an agent that has answered it (a replay):
         # every member takes it afresh, as each would alone.
         if payload is not self.payload or id(node) not in self.outs:
             self.payload = payload
-            self.outs = self._answer_all(key, payload)
+            self.outs = self._answer_all(key, payload, node)
         return self.outs.pop(id(node))
 
-    def _answer_all(self, key: str, payload: bytes) -> dict[int, list[Output]]:
+    def _answer_all(self, key: str, payload: bytes, first: AgentNode) -> dict[int, list[Output]]:
+        """Every member's answer to the frame, by id; with `commands_to`, those of the members
+        that answer it as arrays all go in one `Commands` item, the answer of `first` (the
+        member the runner called)."""
         outs: dict[int, list[Output]] = {}
         rows: list[int] = []
         obss: list[Observation | Plan] = []
@@ -111,21 +126,43 @@ class StepGroup:
             waiting.append((m, frame))
         if plain:
             self._plan_plain(plain, rows, obss, waiting[0][1])
+        if rows and taken is not None and self.commands_to is not None and len(rows) == len(self.members):
+            outs[id(first)] = [self._send_all(waiting[0][1], self.batch.step(rows, obss))]
+            return outs | {id(m): [] for m in self.members if m is not first}
         if rows:
             for r, (m, frame), d in zip(rows, waiting, self.batch.step(rows, obss), strict=True):
                 outs[id(m)] = self._send(r, m, frame, d)
         return outs
 
+    def _send_all(self, frame: Frame, ds: list[Decision]) -> Commands:
+        """`_send` for every member at once: their claims and commands as one item."""
+        assert self.commands_to is not None
+        v_max, seq, clamp = self.v_max, frame.seq, laws.clamp_wheels
+        claims: dict[int, Put] = {}
+        left: list[float] = []
+        right: list[float] = []
+        for r, (m, d) in enumerate(zip(self.members, ds, strict=True)):
+            if d.claim is not None:
+                claims[r] = self._claim(m, d.claim, seq)
+            lw, rw = clamp(d.left, d.right, v_max)
+            left.append(lw)
+            right.append(rw)
+            m.core.steps += 1
+        return Commands(self.members, self.cmd_keys, self.robots, seq, left, right, claims, self.commands_to)
+
+    @staticmethod
+    def _claim(m: AgentNode, claim: GBest, seq: int) -> Put:
+        """As AgentCore.act: the claim keyed on its step (the step rule), held as gBest."""
+        claim = GBest(claim.target, claim.robot, claim.fitness, claim.x, claim.y, claim.stamp, seq)
+        m.core.gbest[claim.target] = claim
+        m.core.provisional.discard(claim.target)
+        return Put(keys.gbest_key(claim.target), claim.encode())
+
     def _send(self, r: int, m: AgentNode, frame: Frame, d: Decision) -> list[Output]:
         """`m.answer(m.core.act(frame, d))`: the claim (before the command) and the command,
         without the Outbox between them and with each robot's command key spelled once."""
-        core, claim = m.core, d.claim
-        puts: list[Output] = []
-        if claim is not None:
-            claim = GBest(claim.target, claim.robot, claim.fitness, claim.x, claim.y, claim.stamp, frame.seq)
-            core.gbest[claim.target] = claim  # as AgentCore.act: the step rule keys on its step
-            core.provisional.discard(claim.target)
-            puts.append(Put(keys.gbest_key(claim.target), claim.encode()))
+        core = m.core
+        puts: list[Output] = [] if d.claim is None else [self._claim(m, d.claim, frame.seq)]
         left, right = laws.clamp_wheels(d.left, d.right, self.v_max)
         core.steps += 1
         cmd = WheelCommand(m.robot, frame.seq, left, right)

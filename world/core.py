@@ -20,8 +20,8 @@ from typing import Any
 
 from agents import keys
 from agents.const import LOSS_CONFIRM, READY_TIMEOUT, ROUTER_OUTAGE_WAIT
-from agents.messages import Frame, RunEnd, SensorReport, Stats, WheelCommand
-from agents.runtime import NEVER, Alive, Drops, Get, Handler, NodeBase, Output, Put, Token
+from agents.messages import SEQ_MAX, STAMP_MAX, Frame, RunEnd, SensorReport, Stats, WheelCommand
+from agents.runtime import NEVER, Alive, Commands, Drops, Get, Handler, NodeBase, Output, Put, Reports, Token
 from world.record import run_summary
 from world.scenario import Scenario
 from world.sim import Arena, make_arena
@@ -80,6 +80,8 @@ class WorldNode(Survival, NodeBase):
         # Each robot's command and sensors keys, spelled once (keys.py) instead of per message
         self.cmd_keys = [keys.cmd_key(i) for i in range(self.arena.n)]
         self.sensors_keys = [keys.sensors_key(i) for i in range(self.arena.n)]
+        # In-process, agents hosted together take a step's reports as one item (world/local.py)
+        self.reports_to: Callable[[Reports], None] | None = None
 
     # --- the node interface -------------------------------------------------------
     def routes(self) -> dict[str, Handler]:
@@ -203,6 +205,34 @@ class WorldNode(Survival, NodeBase):
             return self._advance(now)
         return []
 
+    def takes_whole(self, c: Commands) -> bool:
+        """Whether taking a group's commands at once (`take_commands`) is what `_cmd` one by
+        one would do: none dropped, each robot once, and no lockstep step falling due
+        before the last of them."""
+        n, k, top = min(len(self.cmd_keys), self.sc.limits.robots), self.arena.k, self.sc.limits.v_max * (1 + 1e-9)
+        if not (0 <= c.seq <= SEQ_MAX and all(0 <= r < n for r in c.robots) and len(set(c.robots)) == len(c.robots)
+                and all(abs(x) <= top for x in c.left) and all(abs(x) <= top for x in c.right)
+                and all(self.cmd_keys[r] == key for r, key in zip(c.robots, c.keys, strict=True))):
+            return False  # as WheelCommand.decode bounds them (agents/messages/robot.py)
+        if self.phase != "running" or self.sc.clock != "lockstep":
+            return True
+        left = self.waiting.difference(c.robots) if c.seq == k else self.waiting
+        return bool(left) or (c.seq == k and c.robots[-1] in self.waiting)
+
+    def take_commands(self, c: Commands, now: float) -> list[Output]:
+        """`_cmd` for each of a group's commands, when `takes_whole` holds."""
+        latest, seq = self.latest, c.seq
+        for robot, left, right in zip(c.robots, c.left, c.right, strict=True):
+            latest[robot] = (WheelCommand(robot, seq, left, right), now)
+        if seq == self.arena.k:
+            self.waiting.difference_update(c.robots)
+        sent = self.sent_at.get(seq)
+        if sent is not None:
+            self.latency += [now - sent] * len(c.robots)
+        if self.phase == "running" and self.sc.clock == "lockstep" and self._all_answered():
+            return self._advance(now)
+        return []
+
     def _answered(self, robot: int, k: int) -> bool:
         got = self.latest.get(robot)
         return got is not None and got[0].seq == k
@@ -265,12 +295,18 @@ class WorldNode(Survival, NodeBase):
         """What step k puts: the radios' sensor reports, then the camera's frame. The reflex
         runs only on a fresh command (agents/messages.py), as in the body."""
         a, latest, applied = self.arena, self.latest, self.applied
+        frame = Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())
+        if self.reports_to is not None and 0.0 <= a.t <= STAMP_MAX and a.n <= self.sc.limits.robots:
+            bits = a.sensors.tolist()
+            seqs = [got[0].seq if (got := latest.get(i)) else 0 for i in range(len(bits))]
+            reflex = [b != 0 and i in applied for i, b in enumerate(bits)]
+            return [Reports(self.sensors_keys, bits, reflex, seqs, a.t, self.reports_to), frame]
         puts: list[Output] = []
         for i, (key, bits) in enumerate(zip(self.sensors_keys, a.sensors.tolist(), strict=True)):
             got = latest.get(i)
             r = SensorReport(i, bits, bits != 0 and i in applied, got[0].seq if got else 0, a.t)
             puts.append(Put(key, r.encode(), r))
-        return [*puts, Put(keys.FRAME, Frame(k, a.t, a.poses(), a.target_messages(), self.opts.epoch).encode())]
+        return [*puts, frame]
 
     def _over(self) -> bool:
         if self.arena.t >= self.sc.time_limit - 1e-9:

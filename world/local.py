@@ -3,9 +3,11 @@
 `run_local` drives the world node (world/core.py) and one agent node per robot
 (agents/node.py, sharing one frame view as a host's agents do) on the in-memory bus (agents/membus.py), in the order a
 lockstep run over Zenoh delivers: at step k every agent sees its sensor
-report, the frame of step k and every claim made before k. Messages still go
-through their wire encoding. So a seed gives the same trajectory here as over
-Zenoh (tests/test_experiment.py checks it), many times faster.
+report, the frame of step k and every claim made before k. Frames and claims still
+go through their wire encoding; a step's sensor reports and commands go between the
+world and the agents' group as columns, one item each way (agents/membus.py). So a
+seed gives the same trajectory here as over Zenoh (tests/test_experiment.py checks
+it), many times faster.
 """
 
 from __future__ import annotations
@@ -37,12 +39,18 @@ def swarm_nodes(sc: Scenario, together: bool = True) -> tuple[WorldNode, list[Ag
     return world, hosted(cfgs, together=together) if cfgs else []
 
 
-def swarm_bus(world: WorldNode, agents: list[AgentNode], tap: BusTap | None = None) -> MemoryBus:
+def swarm_bus(world: WorldNode, agents: list[AgentNode], tap: BusTap | None = None,
+              batched: bool = True) -> MemoryBus:
     """The bus a world and its agents run on: in lockstep its clock moves on with the
     world's simulated time (a step costs its 40 ms), so a timer such as a vanished
     token's loss confirmation falls due during the run, as wall time passes over Zenoh.
     The step's time passes between the world's put and its delivery, so the summary's
-    frame -> command latency reads one step here."""
+    frame -> command latency reads one step here. `batched`, when the agents step as one
+    group of every robot in order: the world hands the group a step's sensor reports as
+    one item and takes its commands back as one (agents/membus.py), not a put per robot."""
+    group = agents[0].group if agents else None
+    if batched and group is not None and group.members == agents and group.robots == list(range(world.arena.n)):
+        world.reports_to, group.commands_to = group.sensed, world
     clock = (lambda: world.arena.t) if world.sc.clock == "lockstep" else None
     return MemoryBus([*agents, world], tap, clock)
 
