@@ -42,7 +42,7 @@ from agents.sight import FrameView
 from agents.vecpaper import PaperBatch
 from swarm.run import RunConfig, run
 from swarm.sweep import dump_toml
-from world.local import run_local
+from world.local import run_local, swarm_bus, swarm_nodes
 from world.scenario import load_scenario
 from world.sim import make_arena
 
@@ -67,24 +67,26 @@ def scenario(n: int, limit: float, d: Path, clock: str) -> Path:
 
 
 def local(n: int) -> dict[str, Any]:
-    """In this process: one in-process run of LOCAL_STEPS[n] steps, timed per frame."""
+    """In this process: one in-process run of LOCAL_STEPS[n] steps (world/local.py's run_local
+    without its summary's extras), timed per step of the arena. Timed by the world's
+    `on_step`, not a tap: a tap hears every put, so a batched step would encode its
+    reports and commands for it."""
     with tempfile.TemporaryDirectory() as tmp:
         sc = load_scenario(scenario(n, LOCAL_STEPS[n] * 0.04, Path(tmp), "lockstep"))
     marks: list[float] = []
-
-    def tap(key: str, data: bytes, t: int) -> None:
-        if key == keys.FRAME:
-            marks.append(time.process_time())
-
     t0 = time.process_time()
-    s, _ = run_local(sc, tap=tap)
-    marks.append(time.process_time())
+    world, agents = swarm_nodes(sc)
+    world.on_step = lambda _w, _c: marks.append(time.process_time())
+    with calm_gc(n):
+        marks.append(time.process_time())
+        swarm_bus(world, agents).run()  # marks: the run's start (step 0's frame), then each step's end
+    assert world.summary is not None
     steady = (len(marks) - 1 - WARM) / (marks[-1] - marks[WARM])
     # The least CPU one steady step took: the figure a loaded machine disturbs least
     best = min(b - a for a, b in zip(marks[WARM:], marks[WARM + 1:], strict=False))
     return {"local_steps_per_cpu_s": round(steady, 1), "best_step_ms": round(best * 1e3, 3),
             "first_steps_s": round(marks[WARM] - marks[0], 3),
-            "setup_s": round(marks[0] - t0, 3), "steps": s["steps"],
+            "setup_s": round(marks[0] - t0, 3), "steps": world.summary["steps"],
             "peak_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)}
 
 
