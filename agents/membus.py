@@ -202,26 +202,26 @@ class MemoryBus:
 
     def _deliver(self, sender: Node | None, item: Put | Alive | Reports | Commands) -> bool | None:
         """False when nothing was delivered (a batch whose puts all came from dead nodes)."""
-        if isinstance(item, Reports | Commands):
-            return self._deliver_batch(sender, item)
-        if isinstance(item, Put):
-            self.puts += 1
-            if self.tap is not None:
-                self.tap(item.key, item.payload, self.now)
-            if item.msg is not None:  # the receivers' decode takes the message, not the bytes
-                HANDED.payload, HANDED.msg = item.payload, item.msg
-            dead, key, payload, now, queue = self.dead, item.key, item.payload, self.now, self.queue
-            for n, h in self._hearers(key):
-                if id(n) not in dead and (outs := h(key, payload, now)):
-                    # Most handlers put nothing (a report, a command taken) or one command
-                    if len(outs) == 1 and type(outs[0]) in _QUEUED:
-                        queue.append((n, cast(Put, outs[0])))
-                    else:
-                        self._apply(n, outs)
-        else:
-            for n, watches in self._watch:
-                if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):
-                    self._apply(n, n.on_alive(item, self.now))
+        if type(item) is not Put:  # the common case first: a put, never subclassed
+            if isinstance(item, Alive):
+                for n, watches in self._watch:
+                    if id(n) not in self.dead and any(matches(expr, item.key) for expr in watches):
+                        self._apply(n, n.on_alive(item, self.now))
+                return None
+            return self._deliver_batch(sender, cast(Reports | Commands, item))
+        self.puts += 1
+        if self.tap is not None:
+            self.tap(item.key, item.payload, self.now)
+        if item.msg is not None:  # the receivers' decode takes the message, not the bytes
+            HANDED.payload, HANDED.msg = item.payload, item.msg
+        dead, key, payload, now, queue = self.dead, item.key, item.payload, self.now, self.queue
+        for n, h in self._hearers(key):
+            if id(n) not in dead and (outs := h(key, payload, now)):
+                # Most handlers put nothing (a report, a command taken) or one command
+                if len(outs) == 1 and type(outs[0]) in _QUEUED:
+                    queue.append((n, cast(Put, outs[0])))
+                else:
+                    self._apply(n, outs)
         return None
 
     def _deliver_batch(self, sender: Node | None, item: Reports | Commands) -> bool | None:
