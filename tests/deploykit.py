@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import zenoh
-from swarmkit import ROOT, SCENARIOS, wait_for
+from swarmkit import PAPER1, ROOT, wait_for
 
 from agents import keys
 from agents.bus import session_for
@@ -23,7 +23,6 @@ from agents.messages import Frame
 from swarm import secure
 from swarm.launch import Fleet, free_port, host_port, swarm_cmd, wait_port
 
-PAPER1 = SCENARIOS / "paper-1-one-target.toml"
 SEED = 5
 
 

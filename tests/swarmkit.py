@@ -10,6 +10,20 @@ from swarm.launch import Fleet
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
+PAPER1 = SCENARIOS / "paper-1-one-target.toml"
+NEAR_TARGET = (100.0, 80.0)  # cm: paper-1's target moved nearer home (arena, robots, radius unchanged)
+
+
+def near_paper_1(tmp: Path) -> Path:
+    """paper-1 with its target at NEAR_TARGET, for runs whose checks hold however far the
+    robots drive: all reached in 16-25 s simulated instead of 24-48 s (seeds 1-12, in-process)."""
+    from world.scenario import load_scenario
+
+    near = tmp / "paper-1-near.toml"
+    near.write_text(PAPER1.read_text().replace("x = 160.0", f"x = {NEAR_TARGET[0]}", 1)
+                    .replace("y = 110.0", f"y = {NEAR_TARGET[1]}", 1))
+    assert (load_scenario(near).targets[0].x, load_scenario(near).targets[0].y) == NEAR_TARGET
+    return near
 
 
 def wait_for(cond: Callable[[], object], timeout: float, what: str, step: float = 0.02) -> object:

@@ -28,7 +28,7 @@ from deploykit import (
     wait_done,
     write_site,
 )
-from swarmkit import dump_logs, wait_for
+from swarmkit import NEAR_TARGET, dump_logs, near_paper_1, wait_for
 
 from agents import keys
 from agents.bus import fetch, open_session, session_for
@@ -36,7 +36,6 @@ from agents.config import ZenohConfig
 from agents.messages import GBest, Stats, WheelCommand
 from swarm import secure
 from swarm.launch import free_port, host_port, swarm_cmd
-from world.scenario import load_scenario
 
 
 def _complete(s: dict, robots: int = 6) -> None:
@@ -216,7 +215,7 @@ def test_pose_source_restarted_mid_run(fleet, tmp_path):
 # steps a second. The target is nearer home than paper-1's (all reached at 21.4 s simulated
 # instead of 28.1, seed 5, in-process), and the claims are at its centre.
 FLOOD_PER_FRAME = 25
-FLOOD_TARGET = (100.0, 80.0)  # cm
+FLOOD_TARGET = NEAR_TARGET
 FLOOD = r"""
 import queue, sys, time
 from agents import keys
@@ -250,11 +249,7 @@ finally:
 
 @pytest.mark.heavy(24)  # CPU s, children included (bench/suite_cpu.py)
 def test_a_flood_of_forged_gbest_claims_does_not_stop_the_swarm(fleet, tmp_path):
-    near = tmp_path / "paper-1-near.toml"
-    near.write_text(PAPER1.read_text().replace("x = 160.0", f"x = {FLOOD_TARGET[0]}", 1)
-                    .replace("y = 110.0", f"y = {FLOOD_TARGET[1]}", 1))
-    assert load_scenario(near).targets[0].x == FLOOD_TARGET[0]
-    site = write_site(tmp_path, scenario=near)
+    site = write_site(tmp_path, scenario=near_paper_1(tmp_path))
     run_dir = start_up(fleet, site)
     st = state(run_dir)
     assert st

@@ -4,7 +4,12 @@ SIMULATED time, whatever the machine's load.
 
 paper-1 and paper-2 run to the end (29.5 s and 46.8 s simulated; ~12 s and ~19 s wall here):
 no shortened limit was needed, because the firmware sleeps between interrupts and simavr skips
-a sleeping core's idle cycles (3x real time with six MCUs on two cores)."""
+a sleeping core's idle cycles (3x real time with six MCUs on two cores).
+
+The runs host their agents in one process (HOSTED): what these tests check is the firmware, the
+radio and the gateway, and a lockstep run's summary is the same with one agent a process
+(paper-2, seed 1: every simulated figure equal; only wall-clock ones such as latencies and the
+gateway's superseded repeats differ). Five agent processes fewer: ~45 % of a run's CPU."""
 
 from __future__ import annotations
 
@@ -27,7 +32,7 @@ from world.local import run_local
 from world.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from swarmkit import SCENARIOS, dump_logs, wait_for
+from swarmkit import SCENARIOS, dump_logs, near_paper_1, wait_for
 
 SHORT = """name = "hil-short"
 seed = {seed}
@@ -48,6 +53,9 @@ name = "paper"
 [clock]
 mode = "lockstep"
 """
+
+
+HOSTED = 6  # agents a process: all of a run's robots in one (RunConfig.per_process)
 
 
 def short(tmp_path: Path, limit: float = 4.0, seed: int = 1, tx: float = 160.0) -> Path:
@@ -78,10 +86,10 @@ def hil_clean(s: dict) -> None:
 # paper-1 runs whole in HIL in the camera test below (the same run, with the tracker's poses),
 # which asserts hil_clean too; a second paper-1 run here without the camera cost ~50 CPU s
 # for no check the camera run and paper-2 here do not make.
-@pytest.mark.heavy(77)  # CPU s, children included (bench/suite_cpu.py)
+@pytest.mark.heavy(45)  # CPU s, children included (bench/suite_cpu.py)
 def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path):
     path = SCENARIOS / "paper-2-one-target-obstacles.toml"
-    s = run(RunConfig(path, tmp_path / "out", hil=True, hil_build=hil_build))
+    s = run(RunConfig(path, tmp_path / "out", hil=True, hil_build=hil_build, per_process=HOSTED))
     hil_clean(s)
     # Against the pure simulation of the same seed: all reached in both, the time to all reached
     # within 50 % and the mean reach time within 25 % (seed 1: paper-2 46.8 s vs 44.6 s, mean
@@ -98,17 +106,19 @@ def test_paper_runs_in_hil_lockstep(tmp_path: Path, hil_build: Path):
     assert abs(mean[0] - mean[1]) <= 0.25 * mean[1], mean
 
 
-@pytest.mark.heavy(115)  # CPU s, children included (bench/suite_cpu.py)
+@pytest.mark.heavy(60)  # CPU s, children included (bench/suite_cpu.py)
 @pytest.mark.timeout(600)  # ~300 s wall at load 15 (measured): the run is long, not stuck
 def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
     """--hil --camera: the world renders every step, the real tracker process finds the robots in
     it and publishes the frames the agents steer by. It runs under paper-1's own time limit
     (300 s simulated), since all reached is what says the tracker's poses are good enough to
-    steer by; the run ends there. Seed 10 ends at 31 s simulated (~780 frames rendered and
-    tracked, ~50 ms a frame; seed 1 takes 56 s and would make this, the suite's longest test,
-    twice as long for the same checks; docs/hil.md)."""
-    s = run(RunConfig(SCENARIOS / "paper-1-one-target.toml", tmp_path / "out", seed=10, hil=True,
-                      hil_build=hil_build, camera=True))
+    steer by; the run ends there. Every frame costs the same (~60 ms of CPU: render, JPEG both
+    ways, detection), so the test's cost is its length: paper-1 with the target nearer home
+    (swarmkit.near_paper_1) ends at 20.1 s simulated with seed 10 (502 frames; 30.6 s, 766
+    frames, on paper-1 itself, and seed 12, not tuned on, 21.8 s), still starting every robot
+    in the image's most distorted corner and crossing to its middle."""
+    s = run(RunConfig(near_paper_1(tmp_path), tmp_path / "out", seed=10, hil=True,
+                      hil_build=hil_build, camera=True, per_process=HOSTED))
     hil_clean(s)
     tr = s["tracker"]
     assert tr["frames"] == s["steps"] and tr["frames_missing"] == 0, tr  # one tracked frame a step
@@ -120,8 +130,8 @@ def test_paper_1_with_the_camera_in_the_loop(tmp_path: Path, hil_build: Path):
 
 def test_hil_lockstep_is_reproducible(tmp_path: Path, hil_build: Path):
     sc = short(tmp_path, limit=3.0, seed=5)
-    a = run(RunConfig(sc, tmp_path / "a", hil=True, hil_build=hil_build))
-    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_build=hil_build))
+    a = run(RunConfig(sc, tmp_path / "a", hil=True, hil_build=hil_build, per_process=HOSTED))
+    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_build=hil_build, per_process=HOSTED))
     for k in ("path_length_cm", "reflex_steps", "steps", "collisions"):
         assert a[k] == b[k], k
     assert a["hil"]["radio"] == b["hil"]["radio"] and a["hil"]["robots"] == b["hil"]["robots"]
@@ -134,7 +144,7 @@ def test_hil_runs_on_the_wall_clock(tmp_path: Path, hil_build: Path):
     one step a tick, the gateway forwards on its own cadence. Nothing here is timed: the figures
     are counts, which do not depend on how late a tick came on a loaded machine."""
     s = run(RunConfig(short(tmp_path, limit=2.0), tmp_path / "out", clock="realtime", hil=True,
-                      hil_build=hil_build))
+                      hil_build=hil_build, per_process=HOSTED))
     h = s["hil"]
     assert s["mode"] == "hil" and s["clock"] == "realtime" and s["steps"] == 50
     assert sum(s["path_length_cm"]) > 5  # they drove on the commands that came over the radio
@@ -152,8 +162,8 @@ def test_packed_mode_runs_over_one_broadcast_a_step_reproducibly(tmp_path: Path,
     cfg = tmp_path / "hil.toml"
     cfg.write_text('[radio]\nmode = "packed"\n')
     sc = short(tmp_path, limit=2.0, seed=5)
-    s = run(RunConfig(sc, tmp_path / "a", hil=True, hil_config=cfg, hil_build=hil_build))
-    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_config=cfg, hil_build=hil_build))
+    s = run(RunConfig(sc, tmp_path / "a", hil=True, hil_config=cfg, hil_build=hil_build, per_process=HOSTED))
+    b = run(RunConfig(sc, tmp_path / "b", hil=True, hil_config=cfg, hil_build=hil_build, per_process=HOSTED))
     for k in ("path_length_cm", "reflex_steps", "steps", "collisions", "reach_time_s"):
         assert s[k] == b[k], k
     assert s["hil"]["radio"] == b["hil"]["radio"] and s["hil"]["robots"] == b["hil"]["robots"]
@@ -170,7 +180,8 @@ def test_faults_dropout_stall_garbage(tmp_path: Path, hil_build: Path):
     cfg.write_text("[[dropout]]\nrobot = 0\nat_s = 1.0\nfor_s = 1.0\n"
                    "[[stall]]\nrobot = 1\nat_s = 2.5\n"
                    "[[garbage]]\nat_s = 3.5\nbytes = 300\nframes = 6\n")
-    s = run(RunConfig(short(tmp_path, limit=5.0), tmp_path / "out", hil=True, hil_config=cfg, hil_build=hil_build))
+    s = run(RunConfig(short(tmp_path, limit=5.0), tmp_path / "out", hil=True, hil_config=cfg, hil_build=hil_build,
+                      per_process=HOSTED))
     h = s["hil"]
     # Radio dropout: the firmware stops the motors within 200 ms, and they run again when it returns.
     d = h["dropouts"][0]
