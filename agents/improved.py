@@ -71,24 +71,19 @@ def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple
 def free_spot(centre: Vec, radius: float, p: Vec, others: tuple[Pose, ...]) -> Vec:
     """The spot inside the area nearest us that keeps clear of every robot we see:
     robots arriving from one side spread round the area instead of queueing behind
-    those already in it. Each robot picks for itself, from positions all can see.
-    A small area holds no spot SAFE_GAP clear of a robot at its centre: then one
-    SETTLE_GAP clear (what the filter keeps there), not the centre everyone pushes to."""
-    for gap in (SAFE_GAP, SETTLE_GAP):
-        best: tuple[float, Vec] | None = None
-        for ring in (0.0, 0.25, 0.5, 0.75, 1.0):
-            r = ring * radius
-            n = 1 if ring == 0 else 6 + int(ring * 18)
-            for k in range(n):
-                a = 2 * math.pi * k / n
-                q = (centre[0] + r * math.cos(a), centre[1] + r * math.sin(a))
-                if all(math.hypot(q[0] - o.x, q[1] - o.y) >= gap for o in others):
-                    cost = math.hypot(q[0] - p[0], q[1] - p[1])
-                    if best is None or cost < best[0]:
-                        best = (cost, q)
-        if best is not None:
-            return best[1]
-    return centre
+    those already in it. Each robot picks for itself, from positions all can see."""
+    best: tuple[float, Vec] | None = None
+    for ring in (0.0, 0.25, 0.5, 0.75, 1.0):
+        r = ring * radius
+        n = 1 if ring == 0 else 6 + int(ring * 18)
+        for k in range(n):
+            a = 2 * math.pi * k / n
+            q = (centre[0] + r * math.cos(a), centre[1] + r * math.sin(a))
+            if all(math.hypot(q[0] - o.x, q[1] - o.y) >= SAFE_GAP for o in others):
+                cost = math.hypot(q[0] - p[0], q[1] - p[1])
+                if best is None or cost < best[0]:
+                    best = (cost, q)
+    return centre if best is None else best[1]
 
 
 def reflex_aware(theta: float, heading: float, bits: int) -> float:

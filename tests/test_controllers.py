@@ -153,25 +153,6 @@ def test_after_the_reflex_the_improved_controller_does_not_turn_back_into_what_i
     assert reflex_aware(0.0, 0.1, const.SENSOR_FRONT) == pytest.approx(-math.pi / 2)
 
 
-def test_a_small_crowded_area_still_gives_an_arriving_robot_a_spot_of_its_own():
-    from agents.improved import SAFE_GAP, SETTLE_GAP, free_spot
-
-    # trap-u's target (radius 14: spots within 9.5 cm of its centre), one robot parked at
-    # the centre, two on the rim. No spot is SAFE_GAP clear of them all; one SETTLE_GAP
-    # clear (the filter's gap there) is, and it is that, not the centre everyone pushed to
-    # (trap-u seed 2: the last robot circled outside for 200 s).
-    centre, inner = (110.0, 80.0), 9.5
-    others = (Pose(1, 110.0, 80.0, 0.0, 0.0), Pose(2, 101.0, 78.0, 0.0, 0.0), Pose(3, 113.0, 88.5, 0.0, 0.0))
-    spot = free_spot(centre, inner, (135.0, 80.0), others)
-    assert spot != centre
-    assert math.dist(spot, centre) <= inner + 1e-9
-    assert min(math.dist(spot, (o.x, o.y)) for o in others) >= SETTLE_GAP
-    assert spot[0] > centre[0]  # on the side the robot comes from
-    # Room enough at SAFE_GAP: that spot, as before.
-    roomy = free_spot(centre, 20.0, (135.0, 80.0), others[:1])
-    assert min(math.dist(roomy, (o.x, o.y)) for o in others[:1]) >= SAFE_GAP
-
-
 def test_an_installed_package_names_its_controller_by_entry_point(monkeypatch):
     from importlib.metadata import EntryPoint
 
