@@ -34,7 +34,7 @@ from agents.inbox import Ready
 from agents.messages import Frame, GBest, Pose, SensorReport, WheelCommand
 from agents.node import decode_shared
 from agents.runtime import Commands, Drops, Output, Put, Reports, Taker
-from agents.vecpaper import PaperBatch
+from agents.vecpaper import PaperBatch, Wheels
 
 if TYPE_CHECKING:
     from agents.node import AgentNode
@@ -127,24 +127,25 @@ class StepGroup:
         if plain:
             self._plan_plain(plain, rows, obss, waiting[0][1])
         if rows and taken is not None and self.commands_to is not None and len(rows) == len(self.members):
-            outs[id(first)] = [self._send_all(waiting[0][1], self.batch.step(rows, obss))]
+            outs[id(first)] = [self._send_all(waiting[0][1], self.batch.wheels(rows, obss))]
             return outs | {id(m): [] for m in self.members if m is not first}
         if rows:
             for r, (m, frame), d in zip(rows, waiting, self.batch.step(rows, obss), strict=True):
                 outs[id(m)] = self._send(r, m, frame, d)
         return outs
 
-    def _send_all(self, frame: Frame, ds: list[Decision]) -> Commands:
-        """`_send` for every member at once: their claims and commands as one item."""
+    def _send_all(self, frame: Frame, ds: list[Wheels]) -> Commands:
+        """`_send` for every member at once, from each one's decision as (left, right, claim):
+        their claims and commands as one item."""
         assert self.commands_to is not None
         v_max, seq, clamp = self.v_max, frame.seq, laws.clamp_wheels
         claims: dict[int, Put] = {}
         left: list[float] = []
         right: list[float] = []
-        for r, (m, d) in enumerate(zip(self.members, ds, strict=True)):
-            if d.claim is not None:
-                claims[r] = self._claim(m, d.claim, seq)
-            lw, rw = clamp(d.left, d.right, v_max)
+        for r, (m, (dl, dr, claim)) in enumerate(zip(self.members, ds, strict=True)):
+            if claim is not None:
+                claims[r] = self._claim(m, claim, seq)
+            lw, rw = clamp(dl, dr, v_max)
             left.append(lw)
             right.append(rw)
             m.core.steps += 1

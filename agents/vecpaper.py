@@ -37,6 +37,8 @@ TWO_PI = 2 * math.pi
 _TURNS = int(math.pi / HEADING_STEP + 1e-9)
 TRIES = np.array([float(sign * k) for k in range(1, _TURNS + 1) for sign in (1, -1)]) * HEADING_STEP
 
+Wheels = tuple[float, float, GBest | None]  # a decision's left, right and claim: all a group's Commands take
+
 
 def each(f: Callable[..., float], *cols: np.ndarray) -> np.ndarray:
     """`f` of every element (of every column), as `math` computes it."""
@@ -125,7 +127,16 @@ class PaperBatch:
     def step(self, rows: list[int], obss: list[Observation | Plan]) -> list[Decision]:
         """What `self.ctrls[r].step(obs)` gives for each row and its observation (or its
         plan already, from `plan_many`)."""
-        out: list[Decision | None] = [None] * len(rows)
+        return self._step(rows, obss, False)  # type: ignore[return-value]
+
+    def wheels(self, rows: list[int], obss: list[Observation | Plan]) -> list[Wheels]:
+        """`step`'s decisions as (left, right, claim) only, all that a group's one Commands
+        item takes: the decisions finished as arrays are never made (a Decision is a
+        frozen dataclass, ~1.3 us each), nor their reference points."""
+        return self._step(rows, obss, True)  # type: ignore[return-value]
+
+    def _step(self, rows: list[int], obss: list[Observation | Plan], bare: bool) -> list[Decision | Wheels]:
+        out: list[Decision | Wheels | None] = [None] * len(rows)
         plans: list[Plan] = []
         where: list[int] = []
         for k, (r, obs) in enumerate(zip(rows, obss, strict=True)):
@@ -135,12 +146,13 @@ class PaperBatch:
                 got = self.ctrls[r].plan(obs)  # type: ignore[arg-type]
                 self.planned["alone"] += 1
             if isinstance(got, Decision):
-                out[k] = got
+                out[k] = (got.left, got.right, got.claim) if bare else got
             else:
                 plans.append(got)
                 where.append(k)
         if plans:
-            for k, d in zip(where, self._draw_and_finish(np.array([rows[k] for k in where]), plans), strict=True):
+            for k, d in zip(where, self._draw_and_finish(np.array([rows[k] for k in where]), plans, bare),
+                            strict=True):
                 out[k] = d
         assert all(d is not None for d in out)
         return out  # type: ignore[return-value]
@@ -208,7 +220,7 @@ class PaperBatch:
         n = each(math.hypot, v[:, 0], v[:, 1])
         return np.where(n > 1e-9, each(math.atan2, v[:, 1], v[:, 0]), fallback)
 
-    def _draw_and_finish(self, rows: np.ndarray, plans: list[Plan]) -> list[Decision]:
+    def _draw_and_finish(self, rows: np.ndarray, plans: list[Plan], bare: bool) -> list[Decision | Wheels]:
         cfg, ctrls = self.cfg, [self.ctrls[r] for r in rows.tolist()]
         m = len(plans)
         p, pb, gb = pairs([pl.p for pl in plans]), pairs([pl.pb for pl in plans]), pairs([pl.gb for pl in plans])
@@ -221,19 +233,20 @@ class PaperBatch:
         heading = self._direction(v, theta)
         if cfg.resample:
             self._redraw(rows, ways, p, pb, gb, vel, theta, v, heading)
-        out: list[Decision | None] = [None] * m
+        out: list[Decision | Wheels | None] = [None] * m
         # A drift or a sensed obstacle ahead: the scalar end (few robots, near walls and obstacles)
         alone = [k for k, c in enumerate(ctrls) if c.drift.active or (
             c.memory.points and c.memory.blocked(plans[k].p, float(heading[k]), cfg.lookahead))]
         for k in alone:
-            out[k] = ctrls[k].finish(plans[k], (float(v[k, 0]), float(v[k, 1])), float(heading[k]))
+            d = ctrls[k].finish(plans[k], (float(v[k, 0]), float(v[k, 1])), float(heading[k]))
+            out[k] = (d.left, d.right, d.claim) if bare else d
         rest = np.ones(m, dtype=bool)
         rest[alone] = False
         q = np.flatnonzero(rest)  # the others, ascending
         self.finished["alone"] += len(alone)
         self.finished["arrays"] += int(q.size)
         if q.size:
-            self._finish(q, plans, ctrls, ways, v, heading, out)
+            self._finish(q, plans, ctrls, ways, v, heading, out, bare)
         assert all(d is not None for d in out)
         return out  # type: ignore[return-value]
 
@@ -258,9 +271,10 @@ class PaperBatch:
         self.at[rows[live]] += 4 * (chosen + 1)
 
     def _finish(self, q: np.ndarray, plans: list[Plan], ctrls: list[PaperController], ways: Corridors,
-                v: np.ndarray, heading: np.ndarray, out: list[Decision | None]) -> None:
+                v: np.ndarray, heading: np.ndarray, out: list[Decision | Wheels | None], bare: bool) -> None:
         """PaperController.finish without a drift: the step aside (steering.free_heading),
-        Eq. (3) and the wheels (laws.steer), for the agents at q."""
+        Eq. (3) and the wheels (laws.steer), for the agents at q; `bare`: (left, right,
+        claim) only, not the Decision."""
         cfg = self.cfg
         h = heading[q]
         aside = ways.blocked(q, h)
@@ -290,6 +304,12 @@ class PaperBatch:
         div = np.where(cut, big, 1.0)
         left = np.where(cut, left * cfg.v_max / div, left)
         right = np.where(cut, right * cfg.v_max / div, right)
+        if bare:
+            for k, vx, vy, lw, rw, pl in zip(q.tolist(), vel_x.tolist(), vel_y.tolist(), left.tolist(), right.tolist(),
+                                             mine, strict=True):
+                ctrls[k].velocity = (vx, vy)
+                out[k] = (lw, rw, pl.claim)
+            return
         p = pairs([pl.p for pl in mine])
         ref_x, ref_y = p[:, 0] + cfg.sample_time * vq[:, 0], p[:, 1] + cfg.sample_time * vq[:, 1]
         for k, vx, vy, lw, rw, rx, ry in zip(q.tolist(), vel_x.tolist(), vel_y.tolist(), left.tolist(),

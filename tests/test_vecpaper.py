@@ -130,13 +130,15 @@ def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
     """PaperBatch's one-pass redraw (`_redraw`, `_peek`) against the scalar loop of
     PaperController.step on the same plans: robots crowded round every agent, so many
     draw again, some all `resample` times; over steps, so the values ahead run past a
-    refill. Commands, velocities and every generator's next value the same."""
+    refill. Commands, velocities and every generator's next value the same; and the
+    same again from `wheels`, the decisions as (left, right, claim) only."""
     import math
 
     import msgspec
 
     from agents.config import ControllerConfig
     from agents.controllers import PaperController, Plan
+    from agents.messages import GBest
     from agents.registry import make_controller
     from agents.vecpaper import PaperBatch
 
@@ -144,16 +146,18 @@ def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
     n = 40
     batch = PaperBatch([make_controller(cfg, 7, i) for i in range(n)])  # type: ignore[list-item]
     alone: list[PaperController] = [make_controller(cfg, 7, i) for i in range(n)]  # type: ignore[misc]
+    bare = PaperBatch([make_controller(cfg, 7, i) for i in range(n)])  # type: ignore[list-item]
     rng = np.random.default_rng(resample)
     redrawn = 0
     for step in range(30):
         plans = []
-        for _ in range(n):
+        for i in range(n):
             p = (float(rng.uniform(50, 250)), float(rng.uniform(50, 250)))
+            claim = GBest(0, i, 80.0, p[0], p[1], step * 0.04) if i % 3 == 0 else None
             near = rng.uniform(-20, 20, (int(rng.integers(0, 9)), 2)).tolist()
             robots = [(p[0] + dx, p[1] + dy) for dx, dy in near]
             plans.append(Plan(p, (p[0] + 30.0, p[1] + 5.0), (p[0] + 60.0, p[1] - 20.0), 80.0,
-                              float(rng.uniform(-math.pi, math.pi)), 0, None, robots,
+                              float(rng.uniform(-math.pi, math.pi)), 0, claim, robots,
                               float(rng.uniform(-math.pi, math.pi)), step * 0.04))
         want = []
         for c, pl in zip(alone, plans, strict=True):  # PaperController.step after its plan
@@ -166,6 +170,8 @@ def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
             want.append(c.finish(pl, v, c._direction(v, pl.theta)))
         assert batch.step(list(range(n)), list(plans)) == want, step
         assert [c.velocity for c in batch.ctrls] == [c.velocity for c in alone]
+        assert bare.wheels(list(range(n)), list(plans)) == [(d.left, d.right, d.claim) for d in want], step
+        assert [c.velocity for c in bare.ctrls] == [c.velocity for c in alone]
     assert redrawn > (50 if resample else -1), redrawn
     # What each generator gives next is the same: the batch took as many values as the loop
     for r, (b, c) in enumerate(zip(batch.ctrls, alone, strict=True)):
