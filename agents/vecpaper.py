@@ -217,7 +217,12 @@ class PaperBatch:
 
     @staticmethod
     def _direction(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-        n = each(math.hypot, v[:, 0], v[:, 1])
+        # laws.norm(v) > 1e-9 is only yes or no: numpy's hypot, within an ulp or two of
+        # math's, and math's for a norm within a millionth of the threshold
+        n = np.hypot(v[:, 0], v[:, 1])
+        near = np.flatnonzero(np.abs(n - 1e-9) < 1e-15)
+        if near.size:
+            n[near] = each(math.hypot, v[near, 0], v[near, 1])
         return np.where(n > 1e-9, each(math.atan2, v[:, 1], v[:, 0]), fallback)
 
     def _draw_and_finish(self, rows: np.ndarray, plans: list[Plan], bare: bool) -> list[Decision | Wheels]:

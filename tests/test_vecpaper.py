@@ -177,3 +177,24 @@ def test_drawing_again_in_one_pass_is_the_loop_of_draws(resample):
     for r, (b, c) in enumerate(zip(batch.ctrls, alone, strict=True)):
         left = batch.buf[r, batch.at[r]:batch.end[r]].tolist()
         assert [*left, *b.rng.random(8).tolist()][:8] == c.rng.random(8).tolist()
+
+
+def test_directions_as_arrays_are_the_scalar_ones_at_the_threshold_too():
+    """PaperBatch._direction (numpy's hypot for the yes/no of `norm > 1e-9`) against
+    PaperController._direction, for velocities of every size and ones whose norm is
+    within an ulp or two of the threshold, where numpy's hypot may differ from math's."""
+    import math
+
+    from agents.controllers import PaperController
+    from agents.vecpaper import PaperBatch
+
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(20000, 2)) * (10.0 ** rng.uniform(-12, 2, 20000))[:, None]
+    unit = v[:2000] / np.hypot(v[:2000, 0], v[:2000, 1])[:, None]
+    edge = [(u[0] * x, u[1] * x) for u in unit.tolist() for x in (math.nextafter(1e-9, 0.0), 1e-9,
+                                                                    math.nextafter(1e-9, 1.0))]
+    v = np.concatenate([v, np.array(edge), [[0.0, 0.0], [1e-9, 0.0], [0.0, -1e-9]]])
+    fallback = rng.uniform(-math.pi, math.pi, len(v))
+    want = [PaperController._direction((x, y), f) for (x, y), f in zip(v.tolist(), fallback.tolist(), strict=True)]
+    assert PaperBatch._direction(v, fallback).tolist() == want
+    assert sum(math.hypot(x, y) > 1e-9 for x, y in edge) not in (0, len(edge))  # both sides of it tried
