@@ -20,7 +20,7 @@ from typing import Any
 
 from agents import keys
 from agents.const import LOSS_CONFIRM, READY_TIMEOUT, ROUTER_OUTAGE_WAIT
-from agents.messages import SEQ_MAX, STAMP_MAX, Frame, RunEnd, SensorReport, Stats, WheelCommand
+from agents.messages import SEQ_MAX, STAMP_MAX, Frame, RunEnd, SensorReport, Stats, WheelCommand, wheel_top
 from agents.runtime import NEVER, Alive, Commands, Drops, Get, Handler, NodeBase, Output, Put, Reports, Token
 from world.record import run_summary
 from world.scenario import Scenario
@@ -209,7 +209,7 @@ class WorldNode(Survival, NodeBase):
         """Whether taking a group's commands at once (`take_commands`) is what `_cmd` one by
         one would do: none dropped, each robot once, and no lockstep step falling due
         before the last of them."""
-        n, k, top = min(len(self.cmd_keys), self.sc.limits.robots), self.arena.k, self.sc.limits.v_max * (1 + 1e-9)
+        n, k, top = min(len(self.cmd_keys), self.sc.limits.robots), self.arena.k, wheel_top(self.sc.limits)
         if not (0 <= c.seq <= SEQ_MAX and all(0 <= r < n for r in c.robots) and len(set(c.robots)) == len(c.robots)
                 and all(abs(x) <= top for x in c.left) and all(abs(x) <= top for x in c.right)
                 and all(self.cmd_keys[r] == key for r, key in zip(c.robots, c.keys, strict=True))):

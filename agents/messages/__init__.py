@@ -24,7 +24,7 @@ from agents.messages.codec import (
     Limits,
 )
 from agents.messages.frame import Frame, Pose, Target
-from agents.messages.robot import GBest, SensorReport, WheelCommand
+from agents.messages.robot import GBest, SensorReport, WheelCommand, wheel_top
 from agents.messages.status import CameraImage, RunEnd, Stats
 
 __all__ = [
@@ -46,4 +46,5 @@ __all__ = [
     "Stats",
     "Target",
     "WheelCommand",
+    "wheel_top",
 ]

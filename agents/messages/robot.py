@@ -102,7 +102,7 @@ class WheelCommand:
         o = w.unpack(data, cls.KIND)
         m = cls(w.integer(w.field(o, "robot"), "robot"), w.seq(w.field(o, "seq")),
                 w.number(w.field(o, "left"), "left"), w.number(w.field(o, "right"), "right"))
-        top = cls.LIMIT if limits is None else limits.v_max * (1 + 1e-9)  # rounding in the clamp
+        top = wheel_top(limits)
         if abs(m.left) > top or abs(m.right) > top:
             raise BadMessage(f"wheel speed ({m.left}, {m.right}) beyond {top:.6g} cm/s")
         if limits:
@@ -175,8 +175,14 @@ def _sensors_ok(o: _WireSensors | SensorReport, limits: Limits | None) -> bool:
             and 0 <= o.seq <= w.SEQ_MAX and 0.0 <= o.stamp <= w.STAMP_MAX)
 
 
+def wheel_top(limits: Limits | None) -> float:
+    """cm/s, the fastest wheel speed a command may carry: the limits' v_max, with room for
+    the clamp's rounding."""
+    return WheelCommand.LIMIT if limits is None else limits.v_max * (1 + 1e-9)
+
+
 def _cmd_ok(o: _WireCmd | WheelCommand, limits: Limits | None) -> bool:
-    top = WheelCommand.LIMIT if limits is None else limits.v_max * (1 + 1e-9)
+    top = wheel_top(limits)
     return (0 <= o.robot < (limits.robots if limits else _INT_END) and 0 <= o.seq <= w.SEQ_MAX
             and abs(o.left) <= top and abs(o.right) <= top)
 
