@@ -14,9 +14,9 @@ def _states(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.stack([rng.uniform(0, 600, n), rng.uniform(0, 450, n), rng.uniform(-np.pi, np.pi, n)], axis=1)
 
 
-def test_every_body_drives_as_laws_drive_to_the_bit():
-    rng = np.random.default_rng(13)
-    n = 5000
+@pytest.mark.parametrize("n", [1, 6, drive.SCALAR_MAX, drive.SCALAR_MAX + 1, 5000])  # few: a loop of laws.drive
+def test_every_body_drives_as_laws_drive_to_the_bit(n):
+    rng = np.random.default_rng(13 + n)
     state = _states(rng, n)
     left, right = rng.uniform(-9.4, 9.4, n), rng.uniform(-9.4, 9.4, n)
     right[::7] = left[::7]  # straight on: the other branch of laws.drive
@@ -28,9 +28,9 @@ def test_every_body_drives_as_laws_drive_to_the_bit():
     assert np.array_equal(got, np.array(want))
 
 
-def test_wheels_are_the_command_or_the_reflex_as_the_firmware_runs_them():
-    rng = np.random.default_rng(14)
-    n = 400
+@pytest.mark.parametrize("n", [6, drive.SCALAR_MAX, drive.SCALAR_MAX + 1, 400])  # few: robot by robot
+def test_wheels_are_the_command_or_the_reflex_as_the_firmware_runs_them(n):
+    rng = np.random.default_rng(14 + n)
     sensors = rng.integers(0, 8, n)
     commands = {i: (float(a), float(b)) for i, (a, b) in enumerate(rng.uniform(-9, 9, (n, 2))) if i % 5}
     left, right, ran = drive.wheels(n, commands, sensors)
@@ -38,7 +38,9 @@ def test_wheels_are_the_command_or_the_reflex_as_the_firmware_runs_them():
         cmd, reflex = commands.get(i), laws.reflex(int(sensors[i]))
         want = (0.0, 0.0) if cmd is None else reflex if reflex is not None else cmd
         assert (left[i], right[i], bool(ran[i])) == (*want, cmd is not None and reflex is not None), i
-    assert ran.any() and not ran.all()
+    assert (left.dtype, right.dtype, ran.dtype, left.shape, ran.shape) == (float, float, bool, (n,), (n,))
+    if n >= 100:
+        assert ran.any() and not ran.all()
 
 
 @pytest.mark.parametrize("n", [0, 1, 2, 6, 100, 200, 201, 1000])

@@ -21,6 +21,9 @@ _REFLEX = [laws.reflex(bits) for bits in range(8)]
 REFLEXES = np.array([w is not None for w in _REFLEX])
 REFLEX_LEFT = np.array([0.0 if w is None else w[0] for w in _REFLEX])
 REFLEX_RIGHT = np.array([0.0 if w is None else w[1] for w in _REFLEX])
+# Bodies up to which a Python loop of the scalar laws costs less than the array calls
+# (~1.5 us a body against ~40 us of numpy calls); the same bits either way.
+SCALAR_MAX = 16
 
 
 def wheels(n: int, commands: dict[int, tuple[float, float]], sensors: np.ndarray) -> tuple[
@@ -28,6 +31,8 @@ def wheels(n: int, commands: dict[int, tuple[float, float]], sensors: np.ndarray
     """Per robot the wheels it runs and whether its reflex ran: like the firmware, no
     fresh command means motors off, reflex included (a robot whose host is gone stays
     put); with one, the reflex overrides it."""
+    if n <= SCALAR_MAX:
+        return _wheels_few(n, commands, sensors)
     left, right = np.zeros(n), np.zeros(n)
     has = np.zeros(n, dtype=bool)
     if commands:
@@ -41,9 +46,28 @@ def wheels(n: int, commands: dict[int, tuple[float, float]], sensors: np.ndarray
     return left, right, reflexed
 
 
+def _wheels_few(n: int, commands: dict[int, tuple[float, float]], sensors: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
+    """`wheels` for a few robots, robot by robot."""
+    left, right, ran = [0.0] * n, [0.0] * n, [False] * n
+    bits = (sensors & 0b111).tolist()
+    for i, (lw, rw) in commands.items():
+        w = _REFLEX[bits[i]]
+        if w is None:
+            left[i], right[i] = float(lw), float(rw)
+        else:
+            left[i], right[i] = w
+            ran[i] = True
+    return np.array(left, dtype=float), np.array(right, dtype=float), np.array(ran, dtype=bool)
+
+
 def drive(state: np.ndarray, left: np.ndarray, right: np.ndarray, dt: float,
           base: float = WHEEL_BASE) -> np.ndarray:
     """`laws.drive` of every row (x, y, theta) at once: the poses dt later."""
+    if len(state) <= SCALAR_MAX:
+        rows = [laws.drive(x, y, th, lw, rw, dt, base) for (x, y, th), lw, rw in
+                zip(state.tolist(), left.tolist(), right.tolist(), strict=True)]
+        return np.array(rows, dtype=float).reshape(len(rows), 3)
     x, y, th = state[:, 0], state[:, 1], state[:, 2]
     v, omega = (left + right) / 2, (right - left) / base  # laws.body_velocity
     straight = np.abs(omega) < 1e-9
