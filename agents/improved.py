@@ -44,12 +44,6 @@ MEMORY_KEEP = 20.0  # s a sensed point stays in the short look ahead
 MEMORY_POINTS = 300  # points at most in it, so a robot stuck by a wall costs no more per step
 PLAN_CLEARANCE = ROBOT_RADIUS + 2.0  # cm kept from a sensed point by the planned way
 WALL_CLEARANCE = ROBOT_RADIUS + 2.5  # cm kept from the arena's edge by the planned way
-# cm between the centres of two sensed cells across a way, at most, for the planner to treat
-# the way as closed even right beside the robot (where it otherwise plans on the bare hits):
-# a gap narrower than both side sensors' reach, 2 x 8.5 x sin 67.5 deg = 15.7 cm, is a Table 1
-# trap (bench/gap_reflex.py), but a hit lies up to 3.25 cm off the surface, so a 20 cm door
-# can look 15 cm wide (docs/algorithm.md, the narrow-way rule).
-NARROW_WAY = 13.0  # cm
 UNKNOWN_ARENA = 500.0  # cm, the map's size when the robot is not told the arena's
 REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn back into what it avoided
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
@@ -161,7 +155,7 @@ class ImprovedController:
     def _map(self, obs: Observation) -> Planner:
         if self.planner is None:
             w, h = obs.arena or (UNKNOWN_ARENA, UNKNOWN_ARENA)
-            self.planner = Planner(w, h, PLAN_CLEARANCE, WALL_CLEARANCE, NARROW_WAY)
+            self.planner = Planner(w, h, PLAN_CLEARANCE, WALL_CLEARANCE)
         self.planner.grid.hit(sensed_points(obs.pose, obs.sensors, obs.others))
         self.planner.grid.passed((obs.pose.x, obs.pose.y))
         return self.planner

@@ -59,33 +59,6 @@ class OccupancyGrid:
         return self.evidence >= OCCUPIED
 
 
-NARROW_DIRECTIONS = ((1, 0), (0, 1), (1, 1), (1, -1))  # across a way: along x, y and both diagonals
-
-
-def _shifted(occ: np.ndarray, dx: int, dy: int) -> np.ndarray:
-    """out[c] = occ[c + (dx, dy)], False beyond the grid."""
-    nx, ny = occ.shape
-    out = np.zeros_like(occ)
-    out[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)] = \
-        occ[max(0, dx):nx - max(0, -dx), max(0, dy):ny - max(0, -dy)]
-    return out
-
-
-def narrow(occ: np.ndarray, width: float, cell: float = CELL) -> np.ndarray:
-    """Free cells lying between two occupied cells at most `width` apart (centre to
-    centre) along x, y or a diagonal, on opposite sides: a way that narrow is closed.
-    Also fills holes of up to that size between sparse hits along one wall."""
-    out = np.zeros_like(occ)
-    for dx, dy in NARROW_DIRECTIONS:
-        k = int(width / (cell * math.hypot(dx, dy)) + 1e-9)  # cells apart at most
-        ahead = [_shifted(occ, a * dx, a * dy) for a in range(1, k)]
-        behind = [_shifted(occ, -b * dx, -b * dy) for b in range(1, k)]
-        for a in range(1, k):
-            for b in range(1, k - a + 1):
-                out |= ahead[a - 1] & behind[b - 1]
-    return out & ~occ
-
-
 def inflate(occ: np.ndarray, cells: int) -> np.ndarray:
     """Cells within `cells` (Chebyshev, rounded to a disc) of an occupied one."""
     out = occ.copy()
@@ -186,15 +159,11 @@ class Planner:
     REPLAN_GOAL_MOVE = 3  # cells the goal may drift before the path is planned again
     OFF_PATH = 3  # cells from the path that make it stale
 
-    def __init__(self, width: float, height: float, clearance: float, wall: float,
-                 narrow_way: float = 0.0) -> None:
+    def __init__(self, width: float, height: float, clearance: float, wall: float) -> None:
         self.grid = OccupancyGrid(width, height)
-        self.narrow_way = narrow_way  # cm: ways no wider (between sensed cells' centres) are closed, even beside us
         self.grow = max(1, math.ceil(clearance / self.grid.cell))
         self.wall = max(1, math.ceil(wall / self.grid.cell))  # cells along the arena's edge kept clear of
         self._blocked: np.ndarray | None = None
-        self._hard: np.ndarray | None = None  # sensed cells and the narrow ways between them
-        self._wide = False  # the path was planned without the narrow-way rule
         self._version = -1
         self.path: list[tuple[int, int]] = []
         self._goal: tuple[int, int] | None = None
@@ -203,9 +172,7 @@ class Planner:
 
     def blocked(self) -> np.ndarray:
         if self._blocked is None or self._version != self.grid.version:
-            occ = self.grid.occupied()
-            self._hard = occ | narrow(occ, self.narrow_way, self.grid.cell) if self.narrow_way > 0 else occ
-            b = inflate(occ, self.grow) | self._hard
+            b = inflate(self.grid.occupied(), self.grow)
             w = self.wall
             b[:w, :] = b[-w:, :] = True
             b[:, :w] = b[:, -w:] = True
@@ -215,33 +182,22 @@ class Planner:
     def heading(self, p: Vec, goal: Vec) -> float | None:
         """Direction to drive from p towards goal; None when no way is known to exist
         (the caller falls back on its sensors)."""
-        s = self.grid.index(p)
-        blocked = self._around(s, narrow_ways=not self._wide)
-        g = nearest_free(blocked, self.grid.index(goal), reach=12)
-        if g is None:
-            return None
-        return self._way(p, goal, s, g, blocked)
-
-    def _around(self, s: tuple[int, int], narrow_ways: bool) -> np.ndarray:
-        """The grid to plan on from cell s."""
         blocked = self.blocked()
+        s = self.grid.index(p)
         if blocked[s]:
             # Sensed points lie up to the sensors' reach beyond the surface, so after a hit
             # the robot often stands in the grown margin: around it only what was actually
-            # sensed blocks, or it could not plan its way out -- and the narrow ways between
-            # sensed cells, or a robot at the mouth of a slot narrower than Table 1 lets
-            # through would plan into it (docs/algorithm.md, the narrow-way rule).
+            # sensed blocks, or it could not plan its way out.
             blocked = blocked.copy()
             k = self.grow + 1
             x0, x1, y0, y1 = max(0, s[0] - k), s[0] + k + 1, max(0, s[1] - k), s[1] + k + 1
-            assert self._hard is not None
-            blocked[x0:x1, y0:y1] = (self._hard if narrow_ways else self.grid.occupied())[x0:x1, y0:y1]
+            blocked[x0:x1, y0:y1] = self.grid.occupied()[x0:x1, y0:y1]
             blocked[s] = False
-        return blocked
-
-    def _way(self, p: Vec, goal: Vec, s: tuple[int, int], g: tuple[int, int], blocked: np.ndarray) -> float | None:
+        g = nearest_free(blocked, self.grid.index(goal), reach=12)
+        if g is None:
+            return None
         if line_free(blocked, s, g):
-            self.path, self._wide = [], False
+            self.path = []
             return math.atan2(goal[1] - p[1], goal[0] - p[0])
         stale = (not self.path or self._planned_at != self.grid.version or self._goal is None
                  or max(abs(self._goal[0] - g[0]), abs(self._goal[1] - g[1])) > self.REPLAN_GOAL_MOVE)
@@ -255,17 +211,10 @@ class Planner:
                 self.path = [s, *self.path[near + 1:]] if c != s else self.path[near:]
         if stale:
             self.plans += 1
-            self._wide = False
             found = astar(blocked, s, g)
-            if found is None and self.narrow_way > 0 and self.blocked()[s]:
-                # Shut in by narrow ways (a robot already in a slot): plan as if there were
-                # none, and keep to that grid while this path lasts.
-                wide = self._around(s, narrow_ways=False)
-                if not wide[g]:
-                    found, blocked, self._wide = astar(wide, s, g), wide, True
             self._planned_at, self._goal = self.grid.version, g
             if found is None:
-                self.path, self._wide = [], False
+                self.path = []
                 return None
             self.path = found
         if len(self.path) < 2:

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 import pytest
 
 from agents import laws
 from agents.const import SAMPLE_TIME, V_MAX
-from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free, narrow
+from agents.mapping import CELL, OccupancyGrid, Planner, astar, inflate, line_free
 from agents.safety import CONTACT, WALL_CONTACT, filter_command, reflex_safe, robot_bits, safe, wall_gap
 
 GAP = 12.5
@@ -213,55 +212,3 @@ def test_the_filter_does_not_back_into_a_wall_to_keep_clear_of_a_robot():
     told = filter_command(pose, wanted, heading, movers, V_MAX, 4.0, arena)
     assert wall_gap(laws.drive(*pose, *blind, SAMPLE_TIME)[:2], arena) < wall_gap(pose[:2], arena)
     assert wall_gap(laws.drive(*pose, *told, SAMPLE_TIME)[:2], arena) >= wall_gap(pose[:2], arena) - 1e-9
-
-
-def _cells(occ: np.ndarray, xs: Sequence[float], ys: Sequence[float]) -> None:
-    for x in xs:
-        for y in ys:
-            occ[int(x / CELL), int(y / CELL)] = True
-
-
-def test_a_way_narrower_than_the_rule_is_closed_and_a_door_stays_open():
-    # A slot 10 cm wide between a wall ending at x = 110 and a block starting at x = 120
-    # (three-targets-obstacles), hits on the faces: closed across x.
-    occ = np.zeros((100, 70), dtype=bool)
-    _cells(occ, [109.0], np.arange(110, 120, 1.0).tolist())
-    _cells(occ, [121.0], np.arange(60, 140, 1.0).tolist())
-    closed = narrow(occ, 13.0)
-    assert closed[int(115 / CELL), int(115 / CELL)] and not closed[int(115 / CELL), int(150 / CELL)]
-    # A 20 cm door (y 60-80 in a wall at x = 145-155), its jambs' hits placed 2.5 cm into
-    # the opening (a ray off the sensor's axis; maze-rooms seed 6 had 2-5 and 0-3 cm): 15 cm
-    # apart, still open. (Both 3 cm or more in, 12 cm apart, it would be closed.)
-    occ = np.zeros((100, 70), dtype=bool)
-    jambs = [*np.arange(30, 60, 1.0).tolist(), 62.5, 77.5, *np.arange(81, 110, 1.0).tolist()]
-    _cells(occ, np.arange(145, 155, 1.0).tolist(), jambs)
-    assert not narrow(occ, 13.0)[int(150 / CELL), int(70 / CELL)]
-    # Holes between sparse hits along one wall, 12 cm or less, are filled.
-    occ = np.zeros((100, 70), dtype=bool)
-    _cells(occ, [60.0], [30.0, 42.0, 57.0])
-    closed = narrow(occ, 13.0)
-    assert closed[int(60 / CELL), int(36 / CELL)] and not closed[int(60 / CELL), int(50 / CELL)]
-
-
-def test_beside_a_slot_the_planner_keeps_it_closed():
-    # A robot just below a 10 cm slot (a wall along y = 111 up to x = 110, a block's face at
-    # x = 120.5), standing in the grown margin of its hits, goal beyond the wall: without the
-    # rule it plans on the bare hits there, through the slot; with it, round the wall's west end.
-    def planner(narrow_way: float) -> Planner:
-        pl = Planner(300, 200, clearance=5.5, wall=6.0, narrow_way=narrow_way)
-        pl.grid.hit([(x, 111.0) for x in np.arange(30, 111, 1.0)] + [(120.5, y) for y in np.arange(60, 141, 1.0)])
-        return pl
-    p, goal = (115.0, 106.0), (60.0, 170.0)
-    assert planner(13.0).blocked()[planner(13.0).grid.index(p)]  # the robot stands in the margin
-    old, new = planner(0.0).heading(p, goal), planner(13.0).heading(p, goal)
-    assert old is not None and new is not None
-    assert math.sin(old) > 0.5  # north, into the slot
-    assert math.cos(new) < -0.5  # west, along the wall
-
-
-def test_a_robot_already_in_a_narrow_way_may_still_plan_out():
-    pl = Planner(300, 200, clearance=5.5, wall=6.0, narrow_way=13.0)
-    # Inside a 10 cm slot 10 cm long: every way out is narrow, so it plans as without the rule.
-    pl.grid.hit([(109.5, y) for y in np.arange(110, 121, 1.0)] + [(120.5, y) for y in np.arange(110, 121, 1.0)])
-    h = pl.heading((115.0, 115.0), (115.0, 180.0))
-    assert h is not None and math.sin(h) > 0.5
