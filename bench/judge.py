@@ -1,7 +1,8 @@
-"""Two sets of `swarm compare` trials, main against a branch, scenario by scenario: the table
-docs/results.md's held-out rounds give (round 9 on).
+"""Two sets of `swarm compare` trials, main against a branch, scenario by scenario.
 
-    python bench/judge.py MAIN.jsonl[,MORE.jsonl] BRANCH.jsonl[,MORE.jsonl]
+    .venv/bin/python bench/judge.py MAIN.jsonl[,MORE.jsonl] BRANCH.jsonl[,MORE.jsonl]
+
+The table docs/results.md's held-out rounds give (round 9 on).
 
 A trial is worse if it loses success, gains a contact or is more than 0.5 s slower (better the
 other way round); medians count a trial not all reached at its end time.
