@@ -39,7 +39,10 @@ from swarm.launch import free_port, host_port, swarm_cmd
 
 
 def _complete(s: dict, robots: int = 6) -> None:
-    assert s["all_reached"], s
+    # pytest cuts a long dict short: name the figures that say why a run did not finish
+    why = {k: s.get(k) for k in ("end", "sim_time_s", "reach_time_s", "lost_agents", "resumed_at_s",
+                                 "missed_commands", "collisions", "agents")}
+    assert s["all_reached"], why
     assert len(s["reach_time_s"]) == s["robots"] == robots
     assert set(s["dropped_messages"]) == {f"agent/{i}" for i in range(robots)} | {"world/0"}, s["dropped_messages"]
 

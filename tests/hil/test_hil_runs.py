@@ -203,6 +203,7 @@ def test_faults_dropout_stall_garbage(tmp_path: Path, hil_build: Path):
     assert h["reports_missing"] == 0 and s["steps"] == 125
 
 
+BACKOFF = 0.3  # s wall the supervisor waits before restarting a process that died
 SITE = """name = "hil-up"
 run_dir = "{rd}"
 [router]
@@ -213,7 +214,7 @@ scenario = "{sc}"
 hil = true
 hil_build = "{build}"
 [supervise]
-backoff_first = 0.3
+backoff_first = {backoff}
 """
 
 
@@ -230,10 +231,12 @@ def test_gateway_killed_and_restarted_by_swarm_up(tmp_path: Path, hil_build: Pat
     Asserted in the loop, from the firmware bodies' own motor log (simulated time): every robot
     stopped within the firmware's 200 ms command timeout of the gateway going, and drove again
     once it was back. While the gateway is gone lockstep is paced to the wall clock, so its
-    restart (backoff 0.3 s plus the gateway's start, ~2 s wall) lasts about as long simulated."""
+    restart (the supervisor's backoff plus the gateway's start, 0.45-2 s wall) lasts about as long
+    simulated: at least the backoff, less a step."""
     rd, port = tmp_path / "run", free_port()
     site = tmp_path / "site.toml"
-    site.write_text(SITE.format(rd=rd, port=port, sc=short(tmp_path, limit=9.0, tx=190.0), build=hil_build))
+    site.write_text(SITE.format(rd=rd, port=port, sc=short(tmp_path, limit=9.0, tx=190.0), build=hil_build,
+                                backoff=BACKOFF))
     fleet.start("up", swarm_cmd("up", str(site)))
     wait_port(port)
     frames: list[Frame] = []
@@ -253,7 +256,7 @@ def test_gateway_killed_and_restarted_by_swarm_up(tmp_path: Path, hil_build: Pat
     assert "gateway restarted as pid" in (rd / "supervise.log").read_text()
     s = json.loads((rd / "world" / "summary.json").read_text())
     (out,) = s["hil"]["gateway_outages"]
-    assert out["back_s"] is not None and out["back_s"] - out["down_s"] > 0.5, out  # paced: ~the wall restart
+    assert out["back_s"] is not None and out["back_s"] - out["down_s"] > BACKOFF - 0.04, out  # paced, not frozen
     for stopped, again in zip(out["stopped_after_s"], out["moving_again_after_s"], strict=True):
         assert stopped is not None and stopped <= 0.2 + 0.04, out  # the firmware's timeout (+ a step)
         assert again is not None and again <= 0.1, out  # after the first frame through the new gateway
