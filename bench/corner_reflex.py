@@ -52,7 +52,7 @@ def trial(side: float, dth: float, escape: bool) -> tuple[bool, str]:
         if k >= steps - tail:
             reflex_tail += fired
         want = laws.wrap(heading + math.pi) if escape and met else heading
-        arena.step({0: laws.steer(float(arena.state[0, 2]), want, V_MAX, 4.0)})
+        arena.step({0: laws.steer(float(arena.state[0, 2]), want, V_MAX, sc.controller.steer_gain)})
         arena.sense()
     x, y, th = arena.state[0].tolist()
     held = reflex_tail == tail

@@ -43,7 +43,7 @@ def trial(dy: float, dth: float, width: float) -> str:
     reflex = 0
     for k in range(round(LIMIT / sc.step)):
         reflex += bool(arena.sensors[0])
-        arena.step({0: laws.steer(float(arena.state[0, 2]), 0.0, V_MAX, 4.0)})
+        arena.step({0: laws.steer(float(arena.state[0, 2]), 0.0, V_MAX, sc.controller.steer_gain)})
         arena.sense()
         if arena.state[0, 0] > PAST:
             return f"through at {(k + 1) * sc.step:.2f} s, reflex {reflex} samplings"

@@ -33,16 +33,16 @@ def contacts(t: dict[str, Any]) -> tuple[int, int, int]:
     return c["robot_robot"], c["robot_wall"], c["robot_obstacle"]
 
 
-def time(t: dict[str, Any]) -> float:
+def finish_time(t: dict[str, Any]) -> float:
     return t["time_to_all_reached_s"] if t["all_reached"] else t["sim_time_s"]
 
 
 def verdict(m: dict[str, Any], b: dict[str, Any]) -> int:
     """+1 better, -1 worse, 0 neither (or both)."""
     worse = (m["all_reached"] and not b["all_reached"]) or sum(contacts(b)) > sum(contacts(m)) or (
-        m["all_reached"] and b["all_reached"] and time(b) > time(m) + SLOWER)
+        m["all_reached"] and b["all_reached"] and finish_time(b) > finish_time(m) + SLOWER)
     better = (b["all_reached"] and not m["all_reached"]) or sum(contacts(b)) < sum(contacts(m)) or (
-        m["all_reached"] and b["all_reached"] and time(b) < time(m) - SLOWER)
+        m["all_reached"] and b["all_reached"] and finish_time(b) < finish_time(m) - SLOWER)
     return int(better) - int(worse)
 
 
@@ -55,13 +55,13 @@ def main() -> None:
         ks = sorted(k for k in m if k[0] == sc and k in b)
         if not ks:
             continue
-        differ = sum((time(m[k]), m[k]["all_reached"], contacts(m[k]), m[k]["reach_time_s"])
-                     != (time(b[k]), b[k]["all_reached"], contacts(b[k]), b[k]["reach_time_s"]) for k in ks)
+        differ = sum((finish_time(m[k]), m[k]["all_reached"], contacts(m[k]), m[k]["reach_time_s"])
+                     != (finish_time(b[k]), b[k]["all_reached"], contacts(b[k]), b[k]["reach_time_s"]) for k in ks)
         v = [verdict(m[k], b[k]) for k in ks]
 
         def cell(d: Trials, ks: list[tuple[str, int]] = ks) -> str:
             c = " / ".join(str(sum(contacts(d[k])[i] for k in ks)) for i in range(3))
-            reached, median = sum(d[k]["all_reached"] for k in ks), statistics.median(time(d[k]) for k in ks)
+            reached, median = sum(d[k]["all_reached"] for k in ks), statistics.median(finish_time(d[k]) for k in ks)
             return f"{reached}/{len(ks)} | {median:.2f} | {c}"
 
         print(f"| {sc} | {ks[0][1]}-{ks[-1][1]} | {differ} | {cell(m)} | {cell(b)} | {v.count(1)} / {v.count(-1)} |")
