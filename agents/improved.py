@@ -49,6 +49,8 @@ REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn b
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
+STALL_AFTER = 3.0  # s without moving, beside a robot that has not moved either, before leaving it
+STALL_MOVE = 1.5  # cm a robot's centre must move to count as moving (a pivot does not)
 
 
 def on_collision_course(p: Vec, heading: float, speed: float, movers: list[tuple[Vec, Vec]]) -> bool:
@@ -117,6 +119,8 @@ class ImprovedController:
         self.last_reflex = (-math.inf, 0)  # (s, sensor bits) when the reflex last drove instead of us
         self.held = 0.0  # s the safety filter has held us back
         self.detour_until = -1.0  # s: stepping aside to the right until then
+        self.leaving: Vec | None = None  # the stalled robot we are leaving during the detour
+        self.still: dict[int, tuple[float, Vec]] = {}  # robot (us too) -> (s since, where) it stands
 
     def _search(self, fit: TargetFit, p: Vec, theta: float) -> float:
         """Where to go while the ranges cannot place the target yet. Along a straight
@@ -149,8 +153,17 @@ class ImprovedController:
                 v = ((q[0] - before[1][0]) / dt, (q[1] - before[1][1]) / dt)
             if before is None or r.stamp > before[0]:
                 self.seen[r.robot] = (r.stamp, q)
+            self._stand(r.robot, q, r.stamp)
             out.append((q, v))
         return out
+
+    def _stand(self, robot: int, q: Vec, now: float) -> float:
+        """Seconds `robot` has stood within STALL_MOVE of one spot, turning or not."""
+        since, where = self.still.get(robot, (now, q))
+        if laws.distance(where, q) > STALL_MOVE:
+            since, where = now, q
+        self.still[robot] = (since, where)
+        return now - since
 
     def _map(self, obs: Observation) -> Planner:
         if self.planner is None:
@@ -212,7 +225,7 @@ class ImprovedController:
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
                                 [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
                                 cfg.steer_gain, obs.arena)
-        self._watch_deadlock(wanted, wheels, movers, obs, now)
+        self._watch_deadlock(wanted, wheels, obs, now, parked=aim is not None and mine.distance <= inner)
         return Decision(wheels[0], wheels[1], mine.target, claim, aim)
 
     def _route(self, p: Vec, aim: Vec, planner: Planner, movers: list[tuple[Vec, Vec]], now: float) -> float:
@@ -222,7 +235,10 @@ class ImprovedController:
         planned = planner.heading(p, aim)
         heading = laws.bearing(p, aim) if planned is None else planned
         if now < self.detour_until:
-            heading = laws.wrap(heading - math.pi / 2)  # right-hand rule out of a deadlock
+            # Out of a deadlock: away from a stalled robot, else the right-hand rule; both
+            # turn right so two that do this together part.
+            heading = laws.wrap(heading - math.pi / 2) if self.leaving is None else \
+                laws.wrap(laws.bearing(self.leaving, p) - math.pi / 4)
 
         def blocked(direction: float) -> bool:
             return self.memory.blocked(p, direction, cfg.lookahead) or on_collision_course(
@@ -238,12 +254,24 @@ class ImprovedController:
         return heading
 
     def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float],
-                        movers: list[tuple[Vec, Vec]], obs: Observation, now: float) -> None:
+                        obs: Observation, now: float, parked: bool) -> None:
         """Held back by the filter for long, with a robot of lower id in the way (it has
-        the right of way): step aside to the right for a while."""
+        the right of way): step aside to the right for a while. Standing for long beside
+        a robot that stands too, whatever the ids (it may be held by the reflex in a
+        corner, or by us): leave it. Robots parked in their area are meant to stand."""
+        p = (obs.pose.x, obs.pose.y)
+        stood = self._stand(obs.robot, p, now)
         asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
         self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
-        if self.held > DEADLOCK_AFTER and any(
-                r.robot < obs.robot and math.dist((r.x, r.y), (obs.pose.x, obs.pose.y)) < SAFE_GAP + 6.0
-                for r in obs.others):
-            self.detour_until, self.held = now + DETOUR, 0.0
+        near = [r for r in obs.others if math.dist((r.x, r.y), p) < SAFE_GAP + 6.0] \
+            if self.held > DEADLOCK_AFTER or (stood > STALL_AFTER and not parked) else []
+        if self.held > DEADLOCK_AFTER and any(r.robot < obs.robot for r in near):
+            self.detour_until, self.held, self.leaving = now + DETOUR, 0.0, None
+            return
+        if parked or stood <= STALL_AFTER or now < self.detour_until:
+            return
+        stalled = [r for r in near if now - self.still.get(r.robot, (now, p))[0] > STALL_AFTER]
+        if stalled:
+            q = min(stalled, key=lambda r: math.dist((r.x, r.y), p))
+            self.detour_until, self.held, self.leaving = now + DETOUR, 0.0, (q.x, q.y)
+            self.still[obs.robot] = (now, p)
