@@ -49,7 +49,9 @@ REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn b
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
-STALL_AFTER = 3.0  # s without moving, beside a robot that has not moved either, before leaving it
+# s without moving, beside a robot that has not moved either, before leaving it: a queue
+# waits seconds, a deadlock for ever, and leaving a queue early reorders it (round 10)
+STALL_AFTER = 6.0
 STALL_MOVE = 1.5  # cm a robot's centre must move to count as moving (a pivot does not)
 
 
@@ -225,7 +227,7 @@ class ImprovedController:
         wheels = filter_command((pose.x, pose.y, pose.theta), wanted, heading,
                                 [(q, v, g) for (q, v), g in zip(movers, gaps, strict=True)], cfg.v_max,
                                 cfg.steer_gain, obs.arena)
-        self._watch_deadlock(wanted, wheels, obs, now, parked=aim is not None and mine.distance <= inner)
+        self._watch_deadlock(wanted, wheels, obs, now, queued=mine.distance < mine.radius + SLOT_NEAR)
         return Decision(wheels[0], wheels[1], mine.target, claim, aim)
 
     def _route(self, p: Vec, aim: Vec, planner: Planner, movers: list[tuple[Vec, Vec]], now: float) -> float:
@@ -254,21 +256,22 @@ class ImprovedController:
         return heading
 
     def _watch_deadlock(self, wanted: tuple[float, float], wheels: tuple[float, float],
-                        obs: Observation, now: float, parked: bool) -> None:
+                        obs: Observation, now: float, queued: bool) -> None:
         """Held back by the filter for long, with a robot of lower id in the way (it has
         the right of way): step aside to the right for a while. Standing for long beside
         a robot that stands too, whatever the ids (it may be held by the reflex in a
-        corner, or by us): leave it. Robots parked in their area are meant to stand."""
+        corner, or by us): leave it, unless near our target area, where robots stand
+        parked or wait for a spot."""
         p = (obs.pose.x, obs.pose.y)
         stood = self._stand(obs.robot, p, now)
         asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
         self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
         near = [r for r in obs.others if math.dist((r.x, r.y), p) < SAFE_GAP + 6.0] \
-            if self.held > DEADLOCK_AFTER or (stood > STALL_AFTER and not parked) else []
+            if self.held > DEADLOCK_AFTER or (stood > STALL_AFTER and not queued) else []
         if self.held > DEADLOCK_AFTER and any(r.robot < obs.robot for r in near):
             self.detour_until, self.held, self.leaving = now + DETOUR, 0.0, None
             return
-        if parked or stood <= STALL_AFTER or now < self.detour_until:
+        if queued or stood <= STALL_AFTER or now < self.detour_until:
             return
         stalled = [r for r in near if now - self.still.get(r.robot, (now, p))[0] > STALL_AFTER]
         if stalled:

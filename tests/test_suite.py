@@ -55,3 +55,15 @@ def test_compare_writes_to_an_output_folder_not_the_shipped_docs(tmp_path):
     again = tmp_path / "again.md"
     assert compare.render_saved([tmp_path / "cmp" / "trials.jsonl"], again) == 0
     assert "| lone-small | improved | 1/1 |" in again.read_text()
+
+
+def test_two_robots_standing_by_each_other_do_not_wait_for_ever():
+    """Paper-1 seed 20 starts robots 4 and 5 inside each other's gap, 5 by the wall: each
+    stood pivoting for the whole 150 s until the one beside a robot that stands too left it
+    (docs/results.md, rounds 9 and 10)."""
+    sc = load_scenario(ROOT / "scenarios" / "paper-1-one-target.toml", seed=20)
+    sc = dataclasses.replace(sc, controller=msgspec.structs.replace(sc.controller, name="improved"))
+    summary, _ = run_local(sc)
+    assert summary["all_reached"], summary["reach_time_s"]
+    assert summary["collisions"] == {"robot_robot": 0, "robot_wall": 0, "robot_obstacle": 0}
+    assert summary["time_to_all_reached_s"] < 40.0  # the others take 20-27 s on seeds 1-10
