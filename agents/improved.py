@@ -13,7 +13,8 @@ It never reads the target positions in the frame.
   drift when no way is known, a free spot in the area to leave room.
 - Last, a safe-set filter on the wheels (agents/safety.py) that never closes
   on a robot inside the safety distance; deadlocks are broken to the right by
-  id, and a reflex that keeps overriding us makes us ask for something else.
+  id, two robots standing side by side for long part whatever the ids, and a
+  reflex that keeps overriding us makes us ask for something else.
 """
 
 from __future__ import annotations

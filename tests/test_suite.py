@@ -58,9 +58,9 @@ def test_compare_writes_to_an_output_folder_not_the_shipped_docs(tmp_path):
 
 
 def test_two_robots_standing_by_each_other_do_not_wait_for_ever():
-    """Paper-1 seed 20 starts robots 4 and 5 inside each other's gap, 5 by the wall: each
-    stood pivoting for the whole 150 s until the one beside a robot that stands too left it
-    (docs/results.md, rounds 9 and 10)."""
+    """Paper-1 seed 20 starts robots 4 and 5 inside each other's gap, 5 by the wall. Before
+    the stall rule both pivoted on the spot for the whole 150 s; now a robot standing beside
+    one that stands too leaves it (docs/results.md, rounds 9 and 10)."""
     sc = load_scenario(ROOT / "scenarios" / "paper-1-one-target.toml", seed=20)
     sc = dataclasses.replace(sc, controller=msgspec.structs.replace(sc.controller, name="improved"))
     summary, _ = run_local(sc)
