@@ -50,6 +50,7 @@ REFLEX_MEMORY = 0.6  # s after the reflex drove us during which we do not turn b
 REFLEX_AWAY = 0.4  # rad off our heading, away from the side that fired
 DEADLOCK_AFTER = 1.5  # s held still by the safety filter before stepping aside
 DETOUR = 2.0  # s of stepping aside to the right
+BESIDE = SAFE_GAP + 6.0  # cm between centres within which a robot can hold us back
 # s without moving, beside a robot that has not moved either, before leaving it: a queue
 # waits seconds, a deadlock for ever, and leaving a queue early reorders it (round 10)
 STALL_AFTER = 6.0
@@ -267,14 +268,14 @@ class ImprovedController:
         stood = self._stand(obs.robot, p, now)
         asked, got = (wanted[0] + wanted[1]) / 2, (wheels[0] + wheels[1]) / 2
         self.held = self.held + self.cfg.sample_time if asked > 0.3 * self.cfg.v_max and got < 0.2 * asked else 0.0
-        near = [r for r in obs.others if math.dist((r.x, r.y), p) < SAFE_GAP + 6.0] \
-            if self.held > DEADLOCK_AFTER or (stood > STALL_AFTER and not queued) else []
-        if self.held > DEADLOCK_AFTER and any(r.robot < obs.robot for r in near):
+        if self.held > DEADLOCK_AFTER and any(
+                r.robot < obs.robot and math.dist((r.x, r.y), p) < BESIDE for r in obs.others):
             self.detour_until, self.held, self.leaving = now + DETOUR, 0.0, None
             return
         if queued or stood <= STALL_AFTER or now < self.detour_until:
             return
-        stalled = [r for r in near if now - self.still.get(r.robot, (now, p))[0] > STALL_AFTER]
+        stalled = [r for r in obs.others if math.dist((r.x, r.y), p) < BESIDE
+                   and now - self.still.get(r.robot, (now, p))[0] > STALL_AFTER]
         if stalled:
             q = min(stalled, key=lambda r: math.dist((r.x, r.y), p))
             self.detour_until, self.held, self.leaving = now + DETOUR, 0.0, (q.x, q.y)
